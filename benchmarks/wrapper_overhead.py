@@ -1,0 +1,116 @@
+"""Per-step overhead of rewardlab's reward pipeline against the raw env, in one run.
+
+Measures steps per second of
+  * the raw env,
+  * the env wrapped by rewardlab with env reward + potential shaping + action cost + ReturnScaling,
+  * the env wrapped by Gymnasium's own NormalizeReward alone (for comparison),
+on (a) a single CartPole-v1 and (b) Gymnasium's native vector CartPole with 8 and 256 envs.
+Variants are interleaved and repeated; medians are reported with the overhead ratio
+``time(wrapped) / time(raw) − 1``. Timing is not a test: these machines are shared and noisy.
+
+Run: python benchmarks/wrapper_overhead.py [--repeats 7] [--steps 20000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+import warnings
+
+import gymnasium as gym
+import numpy as np
+
+import rewardlab as rl
+
+
+def pole_angle_potential(obs):
+    return -np.abs(obs[..., 2])
+
+
+def reward() -> rl.Reward:
+    return rl.Reward(
+        {
+            "task": rl.terms.EnvReward(),
+            "shaping": rl.PotentialShaping(pole_angle_potential, gamma=0.99),
+            "effort": rl.terms.ActionCost(scale=0.01, costs=[1.0, 1.0]),
+        }
+    )
+
+
+def make_single(kind: str) -> gym.Env:
+    env = gym.make("CartPole-v1")
+    if kind == "rewardlab":
+        return rl.wrap(env, reward(), normalize=rl.ReturnScaling(gamma=0.99), learner_gamma=0.99)
+    if kind == "gymnasium NormalizeReward":
+        return gym.wrappers.NormalizeReward(env, gamma=0.99)
+    return env
+
+
+def make_vector(kind: str, n: int) -> gym.vector.VectorEnv:
+    envs = gym.make_vec("CartPole-v1", num_envs=n, vectorization_mode="vector_entry_point")
+    if kind == "rewardlab":
+        return rl.wrap(envs, reward(), normalize=rl.ReturnScaling(gamma=0.99), learner_gamma=0.99)
+    if kind == "gymnasium NormalizeReward":
+        return gym.wrappers.vector.NormalizeReward(envs, gamma=0.99)
+    return envs
+
+
+def time_single(env: gym.Env, actions: list[int]) -> float:
+    env.reset(seed=0)
+    step = env.step
+    t0 = time.perf_counter()
+    for a in actions:
+        _, _, terminated, truncated, _ = step(a)
+        if terminated or truncated:
+            env.reset()
+    return (time.perf_counter() - t0) / len(actions)
+
+
+def time_vector(envs: gym.vector.VectorEnv, actions: np.ndarray) -> float:
+    envs.reset(seed=0)
+    step = envs.step
+    t0 = time.perf_counter()
+    for a in actions:
+        step(a)
+    return (time.perf_counter() - t0) / len(actions)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=7)
+    parser.add_argument("--steps", type=int, default=20000, help="single-env steps per repeat")
+    args = parser.parse_args()
+    warnings.simplefilter("ignore")
+    kinds = ["raw", "rewardlab", "gymnasium NormalizeReward"]
+    rng = np.random.default_rng(0)
+    rows = []
+    settings = [
+        ("single CartPole-v1", None, args.steps),
+        ("vector CartPole, 8 envs", 8, 4000),
+        ("vector CartPole, 256 envs", 256, 1000),
+    ]
+    for label, n, steps in settings:
+        times: dict[str, list[float]] = {k: [] for k in kinds}
+        if n is None:
+            actions = rng.integers(0, 2, size=steps).tolist()
+            envs = {k: make_single(k) for k in kinds}
+            for _ in range(args.repeats):
+                for k in kinds:
+                    times[k].append(time_single(envs[k], actions))
+        else:
+            actions = rng.integers(0, 2, size=(steps, n))
+            venvs = {k: make_vector(k, n) for k in kinds}
+            for _ in range(args.repeats):
+                for k in kinds:
+                    times[k].append(time_vector(venvs[k], actions))
+        med = {k: statistics.median(v) for k, v in times.items()}
+        for k in kinds:
+            rows.append((label, k, med[k], med[k] / med["raw"] - 1.0))
+    print(f"{'setting':28s} {'variant':28s} {'µs/step':>9s} {'steps/s':>10s} {'overhead':>9s}")
+    for label, k, t, over in rows:
+        print(f"{label:28s} {k:28s} {t * 1e6:9.2f} {1 / t:10.0f} {over:+9.1%}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,60 @@
+"""rewardlab: design, shape, normalize, verify and validate reward functions for RL.
+
+The public API is the explicit list in ``__all__``; everything else is an implementation detail.
+Optional heavy parts (Stable-Baselines3, Ray, matplotlib) are imported only when used.
+"""
+
+from __future__ import annotations
+
+__version__ = "0.1.0"
+
+__all__: list[str] = ["__version__"]
+
+# --- core: terms, shaping, composition, wrappers, linter, config ---
+# terms first: the shaping modules build on rewardlab.terms.base
+from rewardlab import terms  # noqa: I001
+from rewardlab import errors, shaping, templates, wrappers
+from rewardlab.config import load_reward, reward_from_dict
+from rewardlab.lint import Finding, LintReport, lint
+from rewardlab.pipeline import RewardPipeline
+from rewardlab.reward import Reward
+from rewardlab.shaping import (
+    NegativeDistance,
+    PotentialShaping,
+    TablePotential,
+    TimePotential,
+)
+from rewardlab.transition import Transition
+from rewardlab.wrappers import PreviousActionObservation, wrap
+
+__all__ += [
+    "Finding",
+    "LintReport",
+    "NegativeDistance",
+    "PotentialShaping",
+    "PreviousActionObservation",
+    "Reward",
+    "RewardPipeline",
+    "TablePotential",
+    "TimePotential",
+    "Transition",
+    "errors",
+    "lint",
+    "load_reward",
+    "reward_from_dict",
+    "shaping",
+    "templates",
+    "terms",
+    "wrap",
+    "wrappers",
+]
+
+# --- normalization (rewardlab.normalize) ---
+from rewardlab import normalize  # noqa: E402
+from rewardlab.normalize import ReturnScaling, RewardZScore, RunningStats  # noqa: E402
+
+__all__ += ["ReturnScaling", "RewardZScore", "RunningStats", "normalize"]
+
+# --- tabular MDPs and verification (rewardlab.mdp, rewardlab.verify, rewardlab.epic) ---
+
+# --- detection and known-hack environments (rewardlab.detect, rewardlab.envs) ---

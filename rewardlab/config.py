@@ -1,0 +1,350 @@
+"""Rewards written as TOML or YAML files.
+
+A file names terms, their weights and parameters::
+
+    # reward.toml
+    on_nonfinite = "raise"            # optional: raise | warn | zero
+
+    [terms.task]
+    type = "env_reward"
+
+    [terms.progress]
+    type = "potential_shaping"
+    weight = 10.0
+    gamma = 0.99
+    potential = { type = "negative_distance", position = 0, goal = [0.45] }
+
+    [terms.effort]
+    type = "action_cost"
+    scale = 0.1
+
+    [terms.mine]
+    type = "my_package.rewards:energy_term"   # user code (see below)
+
+User code referenced by ``type = "module:attr"`` may be a Term class (constructed with the other
+keys), a factory function (called with them), a Term instance, or a term function
+``f(transition) -> (N,)`` (no other keys).
+
+``type`` is a built-in name (``env_reward``, ``success_bonus``, ``potential_shaping``,
+``action_cost``, ``action_smoothness``, ``safety_penalty``, ``region_penalty``,
+``forward_progress``, ``alive_bonus``, ``table_reward``, ``progress_bonus``) or ``"module:attr"``.
+The other keys are the constructor's arguments; function-valued arguments (``position``,
+``distance``, ``healthy``…) may be ``"module:attr"`` strings or, for extractors, observation
+indices. ``potential`` is a ``"module:attr"`` string or a table with its own ``type``
+(``negative_distance``, ``table``, ``time``, or ``"module:attr"``). A ``table``/``values`` given
+as a ``.npy`` path is loaded (``allow_pickle=False``) relative to the file. Weights go in each
+term's ``weight`` key or in a top-level ``[weights]`` table, not both.
+
+Every error names the file, the key path and what was expected.
+
+Example:
+    >>> spec = {"terms": {"task": {"type": "env_reward"},
+    ...                   "effort": {"type": "action_cost", "scale": 0.1, "weight": 2.0}}}
+    >>> reward_from_dict(spec).weights
+    {'task': 1.0, 'effort': 2.0}
+"""
+
+from __future__ import annotations
+
+import importlib
+import inspect
+import re
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from rewardlab.errors import ConfigError, RewardlabError
+from rewardlab.reward import Reward
+from rewardlab.shaping.potential_shaping import PotentialShaping
+from rewardlab.shaping.potentials import (
+    NegativeDistance,
+    Potential,
+    StatePotential,
+    TablePotential,
+    TimePotential,
+)
+from rewardlab.terms import (
+    ActionCost,
+    ActionSmoothness,
+    AliveBonus,
+    EnvReward,
+    ForwardProgress,
+    FunctionTerm,
+    ProgressBonus,
+    RegionPenalty,
+    SafetyPenalty,
+    SuccessBonus,
+    TableReward,
+    Term,
+)
+
+__all__ = ["TERM_TYPES", "load_reward", "resolve_ref", "reward_from_dict"]
+
+TERM_TYPES: dict[str, type[Term]] = {
+    "env_reward": EnvReward,
+    "success_bonus": SuccessBonus,
+    "potential_shaping": PotentialShaping,
+    "action_cost": ActionCost,
+    "action_smoothness": ActionSmoothness,
+    "safety_penalty": SafetyPenalty,
+    "region_penalty": RegionPenalty,
+    "forward_progress": ForwardProgress,
+    "alive_bonus": AliveBonus,
+    "table_reward": TableReward,
+    "progress_bonus": ProgressBonus,
+}
+_POTENTIAL_TYPES: dict[str, type[Potential]] = {
+    "negative_distance": NegativeDistance,
+    "table": TablePotential,
+    "time": TimePotential,
+    "state": StatePotential,
+}
+_CALLABLE_PARAMS = {
+    "position", "goal", "distance", "clearance", "healthy", "predicate", "index", "fn",
+}  # fmt: skip
+_ARRAY_FILE_PARAMS = {"table", "values"}
+_REF = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_][\w.]*$")
+
+
+def resolve_ref(ref: str, where: str = "") -> Any:
+    """Import ``"package.module:attr"`` (``attr`` may be dotted) and return the object.
+
+    Example:
+        >>> resolve_ref("math:pi")
+        3.141592653589793
+    """
+    if not isinstance(ref, str) or not _REF.match(ref):
+        raise ConfigError(f"{where}expected a reference 'package.module:attr', got {ref!r}.")
+    module_name, attr = ref.split(":", 1)
+    try:
+        obj: Any = importlib.import_module(module_name)
+    except ImportError as exc:
+        raise ConfigError(
+            f"{where}cannot import module {module_name!r} of {ref!r}: {exc}. Is the package "
+            "installed and on sys.path?"
+        ) from exc
+    for part in attr.split("."):
+        try:
+            obj = getattr(obj, part)
+        except AttributeError:
+            raise ConfigError(
+                f"{where}module {module_name!r} has no attribute {attr!r} (from {ref!r})."
+            ) from None
+    return obj
+
+
+def load_reward(path: str | Path) -> Reward:
+    """Load an :class:`rl.Reward <rewardlab.Reward>` from a ``.toml``, ``.yaml`` or ``.yml`` file.
+
+    YAML needs PyYAML (``pip install 'rewardlab[yaml]'``); TOML uses the standard library.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError(f"{p}: no such reward file.")
+    suffix = p.suffix.lower()
+    text = p.read_text(encoding="utf-8")
+    if suffix == ".toml":
+        import tomllib
+
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigError(f"{p}: not valid TOML: {exc}.") from exc
+    elif suffix in (".yaml", ".yml"):
+        from rewardlab.errors import require_extra
+
+        yaml: Any = require_extra("yaml", "yaml", "loading YAML reward files")
+        try:
+            data = yaml.safe_load(text)
+        except yaml.YAMLError as exc:
+            raise ConfigError(f"{p}: not valid YAML: {exc}.") from exc
+    else:
+        raise ConfigError(f"{p}: unknown reward file type {suffix!r}; use .toml, .yaml or .yml.")
+    return reward_from_dict(data, source=str(p), base_dir=p.parent)
+
+
+def reward_from_dict(
+    spec: Any, source: str = "<dict>", base_dir: str | Path | None = None
+) -> Reward:
+    """Build a :class:`~rewardlab.Reward` from a parsed spec (the format of :func:`load_reward`).
+
+    Args:
+        spec: the mapping (as parsed from TOML/YAML, or inline in a study file).
+        source: named in error messages (a file path).
+        base_dir: directory that relative ``.npy`` paths are resolved against.
+    """
+    base = Path(base_dir) if base_dir is not None else Path.cwd()
+    if not isinstance(spec, Mapping):
+        raise ConfigError(f"{source}: expected a table with a 'terms' key, got {spec!r}.")
+    unknown = set(spec) - {"terms", "weights", "on_nonfinite"}
+    if unknown:
+        raise ConfigError(
+            f"{source}: unknown top-level key(s) {sorted(unknown)}; allowed: terms, weights, "
+            "on_nonfinite."
+        )
+    terms_spec = spec.get("terms")
+    if not isinstance(terms_spec, Mapping) or not terms_spec:
+        raise ConfigError(
+            f"{source}: key 'terms' must be a non-empty table of terms, e.g. "
+            '[terms.task] type = "env_reward"; got {terms_spec!r}.'
+        )
+    weights_spec = spec.get("weights", {})
+    if not isinstance(weights_spec, Mapping):
+        raise ConfigError(f"{source}: key 'weights' must be a table, got {weights_spec!r}.")
+    terms: dict[str, Any] = {}
+    weights: dict[str, float] = {}
+    for name, tspec in terms_spec.items():
+        path = f"terms.{name}"
+        if not isinstance(tspec, Mapping):
+            raise ConfigError(
+                f"{source}: {path}: expected a table with a 'type' key, got {tspec!r}."
+            )
+        tspec = dict(tspec)
+        if "weight" in tspec:
+            if name in weights_spec:
+                raise ConfigError(
+                    f"{source}: {path}.weight and weights.{name} are both given; keep one."
+                )
+            weights[name] = _number(tspec.pop("weight"), f"{source}: {path}.weight")
+        terms[name] = _build(tspec, source, path, base, TERM_TYPES, "term")
+    for name, w in weights_spec.items():
+        if name not in terms:
+            raise ConfigError(
+                f"{source}: weights.{name}: no term named {name!r}; the terms are {list(terms)}."
+            )
+        weights[name] = _number(w, f"{source}: weights.{name}")
+    try:
+        return Reward(terms, weights, on_nonfinite=spec.get("on_nonfinite", "raise"))
+    except RewardlabError as exc:
+        raise ConfigError(f"{source}: {exc}") from exc
+
+
+def _number(value: Any, where: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(f"{where}: expected a number, got {value!r}.")
+    return float(value)
+
+
+def _build(
+    spec: dict[str, Any],
+    source: str,
+    path: str,
+    base: Path,
+    registry: Mapping[str, type],
+    kind: str,
+) -> Any:
+    where = f"{source}: {path}"
+    if "type" not in spec:
+        raise ConfigError(
+            f"{where}: missing key 'type'; expected one of {sorted(registry)} or "
+            "'package.module:attr'."
+        )
+    type_name = spec.pop("type")
+    if isinstance(type_name, str) and type_name in registry:
+        factory: Any = registry[type_name]
+    elif isinstance(type_name, str) and ":" in type_name:
+        factory = resolve_ref(type_name, f"{where}.type: ")
+    else:
+        raise ConfigError(
+            f"{where}.type: unknown {kind} type {type_name!r}; expected one of "
+            f"{sorted(registry)} or 'package.module:attr'."
+        )
+    kwargs = {k: _param(k, v, source, f"{path}.{k}", base) for k, v in spec.items()}
+    if kind == "term" and not kwargs and _is_term_function(factory):
+        return FunctionTerm(factory)
+    if not callable(factory) or (
+        not inspect.isclass(factory) and isinstance(factory, (Term, Potential))
+    ):
+        if kwargs:
+            raise ConfigError(
+                f"{where}: {type_name!r} is an object, not a constructor; it takes no parameters "
+                f"but got {sorted(kwargs)}."
+            )
+        obj = factory
+    else:
+        _check_kwargs(factory, kwargs, where)
+        try:
+            obj = factory(**kwargs)
+        except RewardlabError as exc:
+            raise ConfigError(f"{where}: {exc}") from exc
+        except TypeError as exc:
+            raise ConfigError(f"{where}: cannot build {type_name!r}: {exc}.") from exc
+    if kind == "term" and not isinstance(obj, Term):
+        if callable(obj):
+            return FunctionTerm(obj)
+        raise ConfigError(f"{where}: {type_name!r} did not produce a reward term, got {obj!r}.")
+    return obj
+
+
+def _is_term_function(obj: Any) -> bool:
+    """A plain function with a required positional parameter is a term ``f(transition)``."""
+    if inspect.isclass(obj) or isinstance(obj, (Term, Potential)) or not callable(obj):
+        return False
+    try:
+        params = inspect.signature(obj).parameters.values()
+    except (TypeError, ValueError):
+        return False
+    return any(
+        p.default is inspect.Parameter.empty
+        and p.kind in (inspect.Parameter.POSITIONAL_ONLY, inspect.Parameter.POSITIONAL_OR_KEYWORD)
+        for p in params
+    )
+
+
+def _check_kwargs(factory: Any, kwargs: dict[str, Any], where: str) -> None:
+    try:
+        sig = inspect.signature(factory)
+    except (TypeError, ValueError):
+        return
+    params = sig.parameters
+    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
+        return
+    allowed = [n for n, p in params.items() if p.kind is not inspect.Parameter.VAR_POSITIONAL]
+    unknown = sorted(set(kwargs) - set(allowed))
+    if unknown:
+        raise ConfigError(
+            f"{where}: unknown key(s) {unknown} for {getattr(factory, '__name__', factory)}; "
+            f"allowed: {allowed}."
+        )
+    missing = [
+        n
+        for n, p in params.items()
+        if p.default is inspect.Parameter.empty
+        and p.kind in (inspect.Parameter.POSITIONAL_OR_KEYWORD, inspect.Parameter.KEYWORD_ONLY)
+        and n not in kwargs
+    ]
+    if missing:
+        raise ConfigError(
+            f"{where}: missing required key(s) {missing} for "
+            f"{getattr(factory, '__name__', factory)}."
+        )
+
+
+def _param(key: str, value: Any, source: str, path: str, base: Path) -> Any:
+    if key == "potential":
+        if isinstance(value, str):
+            return resolve_ref(value, f"{source}: {path}: ")
+        if isinstance(value, Mapping):
+            return _build(dict(value), source, path, base, _POTENTIAL_TYPES, "potential")
+        if isinstance(value, list):
+            return value
+        raise ConfigError(
+            f"{source}: {path}: expected 'package.module:attr', a table with a 'type', or a list "
+            f"of values, got {value!r}."
+        )
+    if key in _CALLABLE_PARAMS and isinstance(value, str) and _REF.match(value):
+        return resolve_ref(value, f"{source}: {path}: ")
+    if key in _ARRAY_FILE_PARAMS and isinstance(value, str):
+        file = (base / value).resolve()
+        if file.suffix != ".npy" or not file.is_file():
+            raise ConfigError(
+                f"{source}: {path}: expected a list of numbers or an existing .npy file, got "
+                f"{value!r} (resolved to {file})."
+            )
+        try:
+            return np.load(file, allow_pickle=False)
+        except ValueError as exc:
+            raise ConfigError(f"{source}: {path}: cannot load {file}: {exc}.") from exc
+    return value

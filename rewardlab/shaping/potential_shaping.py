@@ -1,0 +1,160 @@
+"""Potential-based reward shaping (Ng, Harada & Russell, 1999), correct at episode boundaries.
+
+``F(s_t, a_t, s_{t+1}) = γ·Φ(s_{t+1}, t+1) − Φ(s_t, t)``, with
+
+* ``Φ(s_{t+1}) := 0`` when the step **terminated** — the value of a terminal state is 0, and a
+  non-zero terminal potential breaks invariance for γ < 1 because its weight ``γ^T`` depends on
+  when the episode ends;
+* ``Φ(s_{t+1})`` of the **real final observation** when the step was **truncated** (time limit):
+  the learner bootstraps from that state, so it must carry its potential; the reset observation
+  of the next episode is never used;
+* no shaping at all on Gymnasium's NEXT_STEP autoreset steps, which carry no transition.
+
+With these rules the discounted shaped return of any episode telescopes:
+``Σ_{t<T} γ^t F_t = −Φ(s_0)`` if it terminated, and ``γ^T·Φ(s_T) − Φ(s_0)`` if truncated at T.
+Hence ``Q*_shaped(s, a) = Q*(s, a) − Φ(s)`` and ``V*_shaped(s) = V*(s) − Φ(s)`` — note the minus
+sign — and the greedy policies are identical. The proof is this telescoping sum over a
+trajectory, not "both actions differ by the same F" (F depends on the action through s').
+
+γ must equal the learner's discount; ``rl.lint`` checks it.
+
+Example:
+    >>> import numpy as np
+    >>> from rewardlab.transition import Transition
+    >>> shaping = PotentialShaping(lambda obs: obs[:, 0], gamma=0.99)
+    >>> tr = Transition.single(np.array([-1.0]), 0, np.array([-0.5]), 0.0, False, False)
+    >>> round(float(shaping(tr)[0]), 10)   # 0.99·(−0.5) − (−1.0) = 0.505, not 0.495
+    0.505
+    >>> tr = Transition.single(np.array([-1.0]), 0, np.array([-0.5]), 0.0, True, False)
+    >>> float(shaping(tr)[0])               # terminated: Φ(s') = 0
+    1.0
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from rewardlab._checks import check_gamma
+from rewardlab.errors import TermShapeError
+from rewardlab.shaping.potentials import Potential, as_potential
+from rewardlab.terms.base import Term
+from rewardlab.transition import Transition
+
+__all__ = ["PotentialCache", "PotentialShaping", "shaping_reward"]
+
+
+def shaping_reward(
+    phi_t: np.ndarray, phi_tp1: np.ndarray, terminated_t: np.ndarray, gamma: float
+) -> np.ndarray:
+    """``F_t = γ·(1 − terminated_t)·Φ(s_{t+1}) − Φ(s_t)``, with ``Φ(s_{t+1})`` ignored if terminal.
+
+    A terminal next potential is replaced by 0 (not multiplied by 0), so a non-finite potential at
+    a terminal state does not leak into the reward.
+
+    Example:
+        >>> shaping_reward(np.array([-1.0]), np.array([-0.5]), np.array([False]), 0.99).tolist()
+        [0.505]
+    """
+    return gamma * np.where(terminated_t, 0.0, phi_tp1) - phi_t
+
+
+class PotentialCache:
+    """Per-env memory of ``Φ(s_{t+1})`` so it is reused as ``Φ(s_t)`` on the next step.
+
+    Each observation's potential is therefore evaluated once, when it is first seen. This halves
+    the cost of shaping and makes the telescoping identity exact even for a potential that changes
+    during training (a learned value function): every state keeps the potential it was given when
+    it was reached (dynamic shaping, Devlin & Kudenko, 2012).
+    """
+
+    __slots__ = ("all_ok", "ok", "values")
+
+    def __init__(self, num_envs: int) -> None:
+        self.values = np.zeros(num_envs)
+        self.ok = np.zeros(num_envs, dtype=bool)
+        self.all_ok = False
+
+    def invalidate(self, mask: np.ndarray | None = None) -> None:
+        """Forget the cached potentials of the envs in ``mask`` (all if None)."""
+        if mask is None:
+            self.ok[:] = False
+        else:
+            self.ok[mask] = False
+        self.all_ok = False
+
+
+class PotentialShaping(Term):
+    """The potential-based shaping term ``F = γ·Φ(s') − Φ(s)`` (see the module docstring).
+
+    Args:
+        potential: a function of the batched observation ``obs -> (N,)``, a
+            :class:`~rewardlab.shaping.potentials.Potential` (``TimePotential`` for ``Φ(s, t)``,
+            ``TablePotential``, ``NegativeDistance``), or a 1-D table over discrete states.
+        gamma: the discount of the shaping; it **must equal the learner's discount** — with any
+            other value the shaped return no longer telescopes and the optimal policy can change.
+
+    Note:
+        Scaling the term by a weight ``w`` (``rl.Reward(..., weights={"shaping": w})``) is shaping
+        with ``w·Φ``: still potential-based. Adding any non-potential term is not.
+    """
+
+    potential_based = True
+    bounded = True
+
+    def __init__(self, potential: Any, gamma: float) -> None:
+        self.potential: Potential = as_potential(potential)
+        self.gamma = check_gamma(gamma, "PotentialShaping")
+        self.name = "PotentialShaping"  # replaced by the term's name inside a Reward
+
+    def evaluate(self, obs: Any, t: np.ndarray, num_envs: int) -> np.ndarray:
+        """``Φ(obs, t)`` as float64 ``(N,)``; raises :class:`TermShapeError` on a wrong shape."""
+        raw = self.potential(obs, t)
+        phi = np.asarray(raw, dtype=np.float64)
+        if phi.shape != (num_envs,):
+            raise TermShapeError(
+                f"term {self.name!r}: the potential {self.potential!r} returned shape {phi.shape}; "
+                f"expected ({num_envs},), one value per env (observations have a leading env "
+                "axis: index with obs[..., i], reduce with .sum(-1))."
+            )
+        return phi
+
+    def __call__(self, tr: Transition) -> np.ndarray:
+        """Shaping for a batch, evaluating both potentials (no cache)."""
+        n = tr.num_envs
+        phi_t = self.evaluate(tr.obs, tr.t, n)
+        phi_tp1 = self.evaluate(tr.next_obs, tr.t + 1, n)
+        return np.where(tr.valid, shaping_reward(phi_t, phi_tp1, tr.terminated, self.gamma), 0.0)
+
+    def step(self, tr: Transition, cache: PotentialCache) -> tuple[np.ndarray, np.ndarray]:
+        """Shaping for a batch using and refreshing ``cache``; returns ``(F, Φ(s_t))``.
+
+        ``Φ(s_t)`` comes from the cache where the previous step of the same episode left it;
+        ``Φ(s_{t+1})`` is evaluated and stored for the next step. On NEXT_STEP autoreset steps
+        (``valid`` False) ``F = 0`` and the reset observation's ``Φ(s_0, 0)`` is stored.
+        """
+        n = tr.num_envs
+        phi_t = cache.values
+        if not cache.all_ok:
+            # Φ(s_t) is needed only where the transition is real; after a NEXT_STEP autoreset
+            # the reset step refreshes the cache with Φ(s_0) without evaluating the final obs.
+            need = ~cache.ok & tr.valid
+            if np.count_nonzero(need):
+                phi_t = np.where(need, self.evaluate(tr.obs, tr.t, n), phi_t)
+        t_next = tr.t + 1 if tr.all_valid else np.where(tr.valid, tr.t + 1, 0)
+        phi_tp1 = self.evaluate(tr.next_obs, t_next, n)
+        if tr.any_terminated:
+            f = shaping_reward(phi_t, phi_tp1, tr.terminated, self.gamma)
+        else:
+            f = self.gamma * phi_tp1 - phi_t
+        if not tr.all_valid:
+            f = np.where(tr.valid, f, 0.0)
+        cache.values = phi_tp1
+        if not cache.all_ok:
+            cache.ok[:] = True
+            cache.all_ok = True
+        return f, phi_t
+
+    def _params(self) -> dict[str, Any]:
+        return {"potential": self.potential, "gamma": self.gamma}

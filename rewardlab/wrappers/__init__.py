@@ -1,0 +1,13 @@
+"""Wrappers that move data between environments and the reward pipeline.
+
+``RewardEnv`` (Gymnasium ``Env``), ``VectorRewardEnv`` (Gymnasium ``VectorEnv``) and, loaded only
+when used, ``rewardlab.wrappers.sb3_vec_env.RewardVecEnv`` (SB3 ``VecEnv``) share one pipeline;
+``PreviousActionObservation`` makes action-smoothness terms Markovian.
+"""
+
+from rewardlab.wrappers.gym_env import RewardEnv
+from rewardlab.wrappers.previous_action import PreviousActionObservation
+from rewardlab.wrappers.vector_env import VectorRewardEnv, autoreset_mode
+from rewardlab.wrappers.wrap import wrap
+
+__all__ = ["PreviousActionObservation", "RewardEnv", "VectorRewardEnv", "autoreset_mode", "wrap"]

@@ -1,0 +1,49 @@
+"""What the three reward wrappers share: building the pipeline, linting, and info keys."""
+
+from __future__ import annotations
+
+import warnings
+from typing import Any
+
+from rewardlab.errors import LintWarning
+from rewardlab.pipeline import RewardPipeline
+from rewardlab.reward import Reward
+
+__all__ = ["INFO_ENV", "INFO_EPISODE_TERMS", "INFO_RAW", "INFO_TERMS", "build_pipeline"]
+
+INFO_TERMS = "reward_terms"  # per step: {name: unweighted value}
+INFO_ENV = "reward_env"  # per step: the env's own reward
+INFO_RAW = "reward_raw"  # per step: the weighted total before normalization and clipping
+INFO_EPISODE_TERMS = "episode_reward_terms"  # at episode end: {name: sum over the episode}
+
+
+def build_pipeline(
+    reward: Reward,
+    *,
+    normalize: Any,
+    clip: tuple[float, float] | None,
+    learner_gamma: float | None,
+    lint: bool,
+    obs_has_prev_action: bool,
+) -> RewardPipeline:
+    """Build the pipeline and, unless ``lint`` is False, warn once with the linter's findings."""
+    pipeline = RewardPipeline(reward, normalize=normalize, clip=clip)
+    if lint:
+        from rewardlab.lint import lint as run_lint
+
+        report = run_lint(
+            reward,
+            learner_gamma=learner_gamma,
+            normalize=normalize,
+            clip=clip,
+            obs_has_prev_action=obs_has_prev_action,
+        )
+        serious = report.at_least("warning")
+        if serious:
+            warnings.warn(
+                "rewardlab.lint found problems in this reward pipeline (pass lint=False to "
+                "rl.wrap to silence):\n" + str(serious),
+                LintWarning,
+                stacklevel=4,
+            )
+    return pipeline

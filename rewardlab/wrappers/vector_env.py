@@ -1,0 +1,171 @@
+"""The reward wrapper for a Gymnasium ``VectorEnv``, in every autoreset mode.
+
+* ``NEXT_STEP`` (Gymnasium's default): the step that ends an episode returns the real final
+  observation; the *next* step of that sub-env is a reset step with no transition — it gets no
+  reward, no shaping and does not touch the normalizer's statistics.
+* ``SAME_STEP``: the ending step returns the reset observation; the real final observation is in
+  ``info["final_obs"]`` and the last info in ``info["final_info"]``. Terms see those.
+* ``DISABLED``: the caller resets finished sub-envs with ``reset(options={"reset_mask": m})``.
+
+Per-step values are in ``info["reward_terms"]`` (``{name: (N,) array}``), ``info["reward_env"]``
+and ``info["reward_raw"]``; per-episode sums in ``info["episode_reward_terms"]`` with the boolean
+mask ``info["_episode_reward_terms"]`` of the sub-envs whose episode ended (Gymnasium's vector
+info convention).
+
+Example:
+    >>> import gymnasium as gym
+    >>> import rewardlab as rl
+    >>> envs = gym.make_vec("CartPole-v1", num_envs=3, vectorization_mode="sync")
+    >>> envs = VectorRewardEnv(envs, rl.Reward({"task": rl.terms.EnvReward()}), lint=False)
+    >>> _ = envs.reset(seed=0)
+    >>> obs, r, terminated, truncated, info = envs.step(envs.action_space.sample())
+    >>> r.tolist(), info["reward_terms"]["task"].tolist()
+    ([1.0, 1.0, 1.0], [1.0, 1.0, 1.0])
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.vector import AutoresetMode, VectorEnv
+
+from rewardlab.errors import EnvInterfaceError
+from rewardlab.reward import Reward
+from rewardlab.transition import InfoView, take_rows
+from rewardlab.wrappers._common import (
+    INFO_ENV,
+    INFO_EPISODE_TERMS,
+    INFO_RAW,
+    INFO_TERMS,
+    build_pipeline,
+)
+
+__all__ = ["VectorRewardEnv", "autoreset_mode"]
+
+
+def autoreset_mode(env: VectorEnv) -> AutoresetMode:
+    """The autoreset mode a vector env declares (``NEXT_STEP`` when it declares none)."""
+    mode = env.metadata.get("autoreset_mode", AutoresetMode.NEXT_STEP)
+    if isinstance(mode, str):
+        try:
+            return AutoresetMode(mode)
+        except ValueError:
+            raise EnvInterfaceError(
+                f"unknown autoreset_mode {mode!r} in the vector env's metadata; expected one of "
+                f"{[m.value for m in AutoresetMode]}."
+            ) from None
+    return AutoresetMode(mode)
+
+
+def _row(batch: Any, i: int) -> Any:
+    if isinstance(batch, Mapping):
+        return {k: _row(v, i) for k, v in batch.items()}
+    return batch[i]
+
+
+class VectorRewardEnv(gym.vector.VectorWrapper):
+    """Replace a vector env's rewards by a :class:`~rewardlab.Reward` (see the module docstring).
+
+    Arguments are those of :class:`rewardlab.wrappers.RewardEnv`.
+    """
+
+    def __init__(
+        self,
+        env: VectorEnv,
+        reward: Reward,
+        *,
+        normalize: Any = None,
+        clip: tuple[float, float] | None = None,
+        learner_gamma: float | None = None,
+        lint: bool = True,
+        obs_has_prev_action: bool = False,
+    ) -> None:
+        super().__init__(env)
+        self.mode = autoreset_mode(env)
+        self.pipeline = build_pipeline(
+            reward,
+            normalize=normalize,
+            clip=clip,
+            learner_gamma=learner_gamma,
+            lint=lint,
+            obs_has_prev_action=obs_has_prev_action,
+        )
+        self.pipeline.bind(self.num_envs)
+        self._obs: Any = None
+        self._autoreset = np.zeros(self.num_envs, dtype=bool)
+
+    @property
+    def reward(self) -> Reward:
+        """The reward this wrapper computes."""
+        return self.pipeline.reward
+
+    @property
+    def normalizer(self) -> Any:
+        """The normalizer (its ``state_dict()`` belongs beside your checkpoint), or None."""
+        return self.pipeline.normalizer
+
+    def reset(
+        self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[Any, dict[str, Any]]:
+        obs, info = self.env.reset(seed=seed, options=options)  # type: ignore[arg-type]
+        mask = None if options is None else options.get("reset_mask")
+        if mask is not None:
+            mask = np.asarray(mask, dtype=bool)
+            self._autoreset[mask] = False
+        else:
+            self._autoreset[:] = False
+        self._obs = obs
+        self.pipeline.reset(mask)
+        return obs, info
+
+    def step(self, actions: Any) -> tuple[Any, Any, Any, Any, dict[str, Any]]:
+        if self._obs is None:
+            raise EnvInterfaceError(
+                "VectorRewardEnv.step called before reset(); call envs.reset() first."
+            )
+        obs, env_reward, terminated, truncated, info = self.env.step(actions)
+        terminated = np.asarray(terminated, dtype=bool)
+        truncated = np.asarray(truncated, dtype=bool)
+        n = self.num_envs
+        valid = None
+        next_obs = obs
+        view = InfoView(info, "vector", n)
+        if self.mode == AutoresetMode.NEXT_STEP:
+            if self._autoreset.any():
+                valid = ~self._autoreset
+            self._autoreset = terminated | truncated
+        elif self.mode == AutoresetMode.SAME_STEP:
+            done = terminated | truncated
+            if done.any():
+                rows = np.flatnonzero(done)
+                if "final_obs" not in info:
+                    raise EnvInterfaceError(
+                        f"vector env in SAME_STEP autoreset mode ended episodes in sub-envs "
+                        f"{rows.tolist()} without info['final_obs']; rewardlab needs the real "
+                        "final observation to shape truncated episodes correctly."
+                    )
+                final = info["final_obs"]
+                next_obs = take_rows(obs, rows, [_row(final, int(i)) for i in rows])
+                if "final_info" in info:
+                    view = InfoView(info, "vector", n, info["final_info"], done)
+        out = self.pipeline.step(
+            self._obs,
+            actions,
+            next_obs,
+            np.asarray(env_reward, dtype=np.float64),
+            terminated,
+            truncated,
+            view,
+            valid,
+        )
+        self._obs = obs
+        info[INFO_TERMS] = out.terms
+        info[INFO_ENV] = np.array(env_reward, dtype=np.float64, copy=True)
+        info[INFO_RAW] = out.raw
+        if out.episode_terms:
+            info[INFO_EPISODE_TERMS] = out.episode_terms
+            info["_" + INFO_EPISODE_TERMS] = out.done
+        return obs, out.reward, terminated, truncated, info
