@@ -133,8 +133,17 @@ class RewardPipeline:
         self._sums = np.zeros((len(self.reward), num_envs))  # (K, N) per-episode term sums
         self._all_true = np.ones(num_envs, dtype=bool)
 
-    def reset(self, mask: np.ndarray | None = None) -> None:
-        """Start new episodes in the envs of ``mask`` (all envs if None)."""
+    def reset(self, mask: np.ndarray | None = None, *, returns: bool = False) -> None:
+        """Start new episodes in the envs of ``mask`` (all envs if None).
+
+        With ``returns=True`` (an explicit ``env.reset()``) the normalizer's return accumulator
+        is zeroed for those envs too, if it has one (``reset_returns``). Episode ends seen by
+        :meth:`step` need no such call: the normalizer resets its accumulator by its semantics.
+        """
+        if returns and self.normalizer is not None:
+            reset_returns = getattr(self.normalizer, "reset_returns", None)
+            if reset_returns is not None:
+                reset_returns(mask)
         if self.num_envs == 0:
             raise EnvInterfaceError("RewardPipeline.reset called before bind(num_envs).")
         if mask is None:

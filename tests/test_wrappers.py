@@ -202,3 +202,21 @@ def test_previous_action_observation_silences_the_markov_warning():
     assert obs.shape == (3,) and obs[-1] == 0.5 and r == 0.0
     obs, r, *_ = wrapped.step(np.array([-0.5], dtype=np.float32))
     assert r == pytest.approx(-0.1 * 1.0)
+
+
+@pytest.mark.parametrize(("semantics", "zeroed"), [("episodic", True), ("gymnasium", False)])
+def test_explicit_reset_restarts_the_return_accumulator(semantics, zeroed):
+    env = rl.wrap(
+        make_drift(max_steps=50),
+        full_reward(),
+        normalize=rl.ReturnScaling(0.95, semantics=semantics),
+        lint=False,
+    )
+    env.reset(seed=0)
+    for _ in range(2):
+        _, _, terminated, truncated, _ = env.step(np.zeros(1))
+        assert not (terminated or truncated)
+    g = env.normalizer.accumulator.copy()
+    assert g[0] != 0.0
+    env.reset()  # mid-episode: Gymnasium's single-env NormalizeReward keeps G; episodic does not
+    assert env.normalizer.accumulator.tolist() == ([0.0] if zeroed else g.tolist())

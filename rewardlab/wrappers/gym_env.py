@@ -93,7 +93,9 @@ class RewardEnv(gym.Wrapper):
     ) -> tuple[Any, dict[str, Any]]:
         obs, info = self.env.reset(seed=seed, options=options)
         self._obs = batch1(obs)
-        self.pipeline.reset()
+        # A new episode restarts the normalizer's return accumulator, except with Gymnasium's
+        # single-env NormalizeReward semantics, which never does on reset (reproduced as is).
+        self.pipeline.reset(returns=getattr(self.normalizer, "semantics", None) != "gymnasium")
         return obs, info
 
     def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:

@@ -82,7 +82,7 @@ class RewardVecEnv(VecEnvWrapper):
     def reset(self) -> Any:
         obs = self.venv.reset()
         self._obs = obs
-        self.pipeline.reset()
+        self.pipeline.reset(returns=True)  # as SB3's VecNormalize.reset zeroes its returns
         return obs
 
     def step_async(self, actions: np.ndarray) -> None:

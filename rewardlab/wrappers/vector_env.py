@@ -118,7 +118,8 @@ class VectorRewardEnv(gym.vector.VectorWrapper):
         else:
             self._autoreset[:] = False
         self._obs = obs
-        self.pipeline.reset(mask)
+        # Gymnasium's vector NormalizeReward and SB3's VecNormalize zero the accumulators here.
+        self.pipeline.reset(mask, returns=True)
         return obs, info
 
     def step(self, actions: Any) -> tuple[Any, Any, Any, Any, dict[str, Any]]:
