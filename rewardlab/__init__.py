@@ -56,5 +56,13 @@ from rewardlab.normalize import ReturnScaling, RewardZScore, RunningStats  # noq
 __all__ += ["ReturnScaling", "RewardZScore", "RunningStats", "normalize"]
 
 # --- tabular MDPs and verification (rewardlab.mdp, rewardlab.verify, rewardlab.epic) ---
+from rewardlab import epic, mdp, verify  # noqa: E402
+from rewardlab.epic import epic_distance  # noqa: E402
+
+__all__ += ["epic", "epic_distance", "mdp", "verify"]
 
 # --- detection and known-hack environments (rewardlab.detect, rewardlab.envs) ---
+
+# --- diagnostics (rewardlab.diagnose) ---
+
+# --- inverse RL (rewardlab.irl) ---

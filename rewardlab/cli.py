@@ -18,6 +18,7 @@ from rewardlab.errors import RewardlabError
 # Each registered parser sets ``func=callable(args) -> int`` via ``set_defaults``.
 COMMAND_MODULES: tuple[str, ...] = (
     # one module per line
+    "rewardlab.verify.cli",
 )
 
 

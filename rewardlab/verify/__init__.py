@@ -1,0 +1,34 @@
+"""Exact verification of rewards on tabular MDPs.
+
+- :func:`invariance`: prove or refute that a shaping (a potential Φ or any ``F(s,a,s')``) keeps
+  the optimal policies: identity error ``max |Q_shaped − (Q − Φ)|``, changed states, regret,
+  positive-shaping cycles, non-zero terminal potentials.
+- :func:`fit_potential`: "is my shaping potential-based?" from sampled ``F(s,a,s')``.
+- :func:`hackability`: the true value of a proxy reward's optimal policies, and the regret.
+
+The EPIC distance between rewards is :func:`rewardlab.epic_distance`.
+
+Example:
+    >>> import numpy as np
+    >>> import rewardlab as rl
+    >>> mdp = rl.mdp.gridworld(["S...G"], gamma=0.9)
+    >>> rl.verify.invariance(mdp, potential=-np.array([4.0, 3, 2, 1, 0])).invariant
+    True
+"""
+
+from __future__ import annotations
+
+from rewardlab.verify.fit import PotentialFit, fit_potential
+from rewardlab.verify.hackability import HackabilityReport, hackability
+from rewardlab.verify.invariance import Cycle, InvarianceReport, StateChange, invariance
+
+__all__ = [
+    "Cycle",
+    "HackabilityReport",
+    "InvarianceReport",
+    "PotentialFit",
+    "StateChange",
+    "fit_potential",
+    "hackability",
+    "invariance",
+]
