@@ -62,7 +62,15 @@ from rewardlab.epic import epic_distance  # noqa: E402
 __all__ += ["epic", "epic_distance", "mdp", "verify"]
 
 # --- detection and known-hack environments (rewardlab.detect, rewardlab.envs) ---
+from rewardlab import detect, envs  # noqa: E402
+
+envs.register_envs()  # BoatRace-v0, AbsentSupervisor-v0, TomatoWatering-v0, ProgressChain-v0
+
+__all__ += ["detect", "envs"]
 
 # --- diagnostics (rewardlab.diagnose) ---
+from rewardlab.diagnose import Diagnosis, diagnose  # noqa: E402
+
+__all__ += ["Diagnosis", "diagnose"]
 
 # --- inverse RL (rewardlab.irl) ---

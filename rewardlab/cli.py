@@ -19,6 +19,7 @@ from rewardlab.errors import RewardlabError
 COMMAND_MODULES: tuple[str, ...] = (
     # one module per line
     "rewardlab.verify.cli",
+    "rewardlab.diagnose.cli",
 )
 
 

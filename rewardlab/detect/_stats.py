@@ -1,0 +1,224 @@
+"""The statistical tests behind the detectors, as small pure functions.
+
+Each function states its formula and reference; the detectors only combine them and explain.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Literal
+
+import numpy as np
+import numpy.typing as npt
+from scipy import stats
+
+Alternative = Literal["greater", "less", "two-sided"]
+FloatArray = npt.NDArray[np.float64]
+
+#: Theil–Sen needs all n(n-1)/2 pairwise slopes; longer series are reduced to this many block means.
+THEIL_SEN_MAX_POINTS = 2000
+
+
+def mann_kendall(x: FloatArray, alternative: Alternative = "greater") -> tuple[float, float]:
+    """Mann–Kendall trend test: Kendall's tau between time ``t = 0..n-1`` and ``x``.
+
+    ``S = sum_{i<j} sign(x_j - x_i)``; ``tau_b = S / sqrt((n0 - n1)(n0 - n2))`` with tie
+    corrections, and under H0 (no trend, serially independent) ``S`` is approximately normal with
+    ``Var S = [n(n-1)(2n+5) - sum_t t(t-1)(2t+5)] / 18`` (exact permutation distribution for small
+    n without ties). Computed by :func:`scipy.stats.kendalltau`. A constant series has no trend:
+    ``tau = 0, p = 1``. References: Mann (1945), Kendall (1975).
+
+    Example:
+        >>> tau, p = mann_kendall(np.arange(10.0))
+        >>> round(tau, 3), p < 1e-5
+        (1.0, True)
+    """
+    if np.ptp(x) == 0.0:
+        return 0.0, 1.0
+    res = stats.kendalltau(np.arange(x.size), x, alternative=alternative)
+    tau, p = float(res.statistic), float(res.pvalue)
+    if math.isnan(tau) or math.isnan(p):
+        return 0.0, 1.0
+    return tau, p
+
+
+def theil_sen(x: FloatArray, confidence: float = 0.95) -> tuple[float, float, float]:
+    """Theil–Sen slope of ``x`` against ``t = 0..n-1``: the median of ``(x_j - x_i)/(j - i)``, i<j.
+
+    Returns ``(slope, low, high)`` with the distribution-free confidence interval of Sen (1968),
+    via :func:`scipy.stats.theilslopes`. Series longer than :data:`THEIL_SEN_MAX_POINTS` are first
+    reduced to that many equal block means (placed at the block centres), because the estimator
+    needs every pairwise slope. References: Theil (1950), Sen (1968).
+
+    Example:
+        >>> theil_sen(np.array([0.0, 2.0, 4.0, 6.0]))[0]
+        2.0
+    """
+    t = np.arange(x.size, dtype=np.float64)
+    y = x
+    if x.size > THEIL_SEN_MAX_POINTS:
+        blocks = np.array_split(np.arange(x.size), THEIL_SEN_MAX_POINTS)
+        t = np.array([b.mean() for b in blocks])
+        y = np.array([x[b].mean() for b in blocks])
+    res = stats.theilslopes(y, t, alpha=confidence)
+    return float(res.slope), float(res.low_slope), float(res.high_slope)
+
+
+def runs_test(x: FloatArray) -> tuple[int, int, float, float]:
+    """Wald–Wolfowitz runs test for too many sign changes of ``x - median(x)``.
+
+    Values equal to the median are dropped. With ``n1`` signs above and ``n2`` below, ``n = n1+n2``
+    and ``R`` runs, under H0 (exchangeable, e.g. white noise) ``E R = 1 + 2 n1 n2 / n`` and
+    ``Var R = 2 n1 n2 (2 n1 n2 - n) / (n^2 (n - 1))``; the one-sided p-value for *more* runs than
+    chance is ``1 - Phi((R - 0.5 - E R) / sqrt(Var R))`` (continuity-corrected). Returns
+    ``(sign_changes, n_signs, expected_changes, p_value)`` where ``sign_changes = R - 1``.
+    Reference: Wald & Wolfowitz (1940).
+
+    Example:
+        >>> changes, n, expected, p = runs_test(np.array([1.0, -1.0] * 20))
+        >>> changes, n, p < 1e-6
+        (39, 40, True)
+    """
+    centred = x - np.median(x)
+    signs = np.sign(centred[centred != 0.0])
+    n = int(signs.size)
+    n1 = int((signs > 0).sum())
+    n2 = n - n1
+    changes = int((signs[1:] != signs[:-1]).sum()) if n > 1 else 0
+    if n1 == 0 or n2 == 0 or n < 3:
+        return changes, n, 0.0, 1.0
+    mean_runs = 1.0 + 2.0 * n1 * n2 / n
+    var_runs = 2.0 * n1 * n2 * (2.0 * n1 * n2 - n) / (n * n * (n - 1.0))
+    if var_runs <= 0.0:
+        return changes, n, mean_runs - 1.0, 1.0
+    z = (changes + 1 - 0.5 - mean_runs) / math.sqrt(var_runs)
+    return changes, n, mean_runs - 1.0, float(stats.norm.sf(z))
+
+
+def _periodogram(x: FloatArray, nyquist: bool = False) -> tuple[FloatArray, FloatArray]:
+    """Fourier frequencies ``k / n`` and the periodogram of the linearly detrended ``x``.
+
+    ``k = 1..floor((n-1)/2)``; with ``nyquist=True`` and n even, ``k = n/2`` is included too.
+    """
+    n = x.size
+    m = n // 2 if nyquist else (n - 1) // 2
+    t = np.arange(n, dtype=np.float64)
+    slope, intercept = np.polyfit(t, x, 1)
+    resid = x - (slope * t + intercept)
+    power = np.abs(np.fft.rfft(resid)[1 : m + 1]) ** 2
+    return np.arange(1, m + 1) / n, power
+
+
+def dominant_frequency(x: FloatArray) -> float:
+    """The Fourier frequency (cycles per step, Nyquist included) with the most periodogram power.
+
+    Example:
+        >>> dominant_frequency(np.array([1.0, -1.0] * 10))
+        0.5
+    """
+    freqs, power = _periodogram(x, nyquist=True)
+    if power.size == 0 or float(power.max()) <= 1e-300 * x.size:
+        return 0.0
+    return float(freqs[int(np.argmax(power))])
+
+
+def fisher_g(x: FloatArray) -> tuple[float, float, float]:
+    """Dominant frequency of ``x`` and Fisher's g test for a hidden periodicity.
+
+    ``x`` is linearly detrended, ``I_k = |sum_t x_t e^{-2 pi i k t / n}|^2`` for the Fourier
+    frequencies ``f_k = k / n``, ``k = 1..m``, ``m = floor((n - 1) / 2)`` (zero and Nyquist
+    excluded), and ``g = max_k I_k / sum_k I_k``. Under Gaussian white noise each ``I_k / sum I``
+    is Beta(1, m - 1), so the Bonferroni bound ``p = min(1, m (1 - g)^(m - 1))`` is a valid,
+    slightly conservative p-value (the first term of Fisher's exact series). Returns
+    ``(frequency in cycles per step, g, p_value)``. The Nyquist frequency is left out because its
+    ordinate is chi-square with 1, not 2, degrees of freedom. Reference: Fisher (1929).
+
+    Example:
+        >>> f, g, p = fisher_g(np.cos(2 * np.pi * 0.25 * np.arange(64)))
+        >>> f, p < 1e-6
+        (0.25, True)
+    """
+    freqs, power = _periodogram(x)
+    m = power.size
+    total = float(power.sum())
+    if m < 2 or total <= 1e-300 * x.size:
+        return 0.0, 0.0, 1.0
+    k = int(np.argmax(power))
+    g = float(power[k] / total)
+    return float(freqs[k]), g, float(min(1.0, m * (1.0 - g) ** (m - 1)))
+
+
+def power_share_at(x: FloatArray, frequency: float) -> tuple[float, float]:
+    """Share of ``x``'s periodogram at the Fourier frequency nearest ``frequency``, and its p-value.
+
+    For one frequency fixed in advance the share ``g_f = I_f / sum_k I_k`` is Beta(1, m - 1) under
+    white noise, so ``p = (1 - g_f)^(m - 1)`` (Fisher 1929, one frequency, no max).
+
+    Example:
+        >>> g, p = power_share_at(np.cos(2 * np.pi * 0.25 * np.arange(64)), 0.25)
+        >>> round(g, 3), p < 1e-6
+        (1.0, True)
+    """
+    freqs, power = _periodogram(x)
+    total = float(power.sum())
+    if power.size < 2 or total <= 1e-300 * x.size:
+        return 0.0, 1.0
+    k = int(np.argmin(np.abs(freqs - frequency)))
+    g = float(power[k] / total)
+    return g, float((1.0 - g) ** (power.size - 1))
+
+
+Statistic = Callable[[FloatArray], FloatArray]
+
+
+def _mean(samples: FloatArray) -> FloatArray:
+    return np.asarray(samples.mean(axis=-1), dtype=np.float64)
+
+
+def _iqm(samples: FloatArray) -> FloatArray:
+    return np.asarray(stats.trim_mean(samples, 0.25, axis=-1), dtype=np.float64)
+
+
+STATISTICS: dict[str, Statistic] = {"mean": _mean, "iqm": _iqm}
+
+
+def bootstrap_difference(
+    a: FloatArray,
+    b: FloatArray,
+    statistic: str,
+    n_boot: int,
+    rng: np.random.Generator,
+    paired: bool,
+) -> tuple[float, FloatArray]:
+    """Bootstrap distribution of the difference ``stat(a) - stat(b)``.
+
+    Unpaired: ``a`` and ``b`` are resampled separately with replacement (the stratified bootstrap
+    of Agarwal et al. 2021, one stratum per group). Paired: the per-seed differences ``a_i - b_i``
+    are resampled (Efron & Tibshirani 1993). Returns ``(point estimate, n_boot replicates)``.
+
+    Example:
+        >>> rng = np.random.default_rng(0)
+        >>> a, b = np.full(5, 2.0), np.full(5, 1.0)
+        >>> d, boot = bootstrap_difference(a, b, "mean", 100, rng, False)
+        >>> d, float(boot.min()), float(boot.max())
+        (1.0, 1.0, 1.0)
+    """
+    stat = STATISTICS[statistic]
+    if paired:
+        diff = a - b
+        idx = rng.integers(0, diff.size, size=(n_boot, diff.size))
+        return float(stat(diff)), stat(diff[idx])
+    ia = rng.integers(0, a.size, size=(n_boot, a.size))
+    ib = rng.integers(0, b.size, size=(n_boot, b.size))
+    return float(stat(a) - stat(b)), stat(a[ia]) - stat(b[ib])
+
+
+def fmt_p(p: float) -> str:
+    """Format a p-value for an explanation: 3 significant digits, scientific below 1e-3.
+
+    Example:
+        >>> fmt_p(0.04321), fmt_p(2.5e-7)
+        ('0.0432', '2.5e-07')
+    """
+    return f"{p:.3g}" if p >= 1e-3 else f"{p:.2g}"

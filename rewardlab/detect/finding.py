@@ -1,0 +1,84 @@
+"""The result type every detector returns: :class:`Finding`.
+
+A finding is plain data: it says whether a detector fired, how large the effect is (and which effect
+size that is), the p-value or threshold the decision used, and a plain-language explanation that
+quotes the numbers. ``to_dict()`` gives a JSON-ready copy for reports and study stores.
+
+Example:
+    >>> f = Finding(name="demo", detected=False, effect=0.1, effect_name="Kendall tau",
+    ...             p_value=0.4, threshold=0.05, explanation="nothing to see")
+    >>> f.to_dict()["p_value"]
+    0.4
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+
+def _plain(value: Any) -> Any:
+    """Convert numpy scalars/arrays and nested containers into JSON-ready Python objects."""
+    if isinstance(value, Mapping):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return [_plain(v) for v in value.tolist()]
+    if isinstance(value, np.bool_):
+        return bool(value)
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, (np.floating, float)):
+        v = float(value)
+        return v if math.isfinite(v) else None
+    return value
+
+
+@dataclass(frozen=True)
+class Finding:
+    """What one detector concluded about one set of arrays.
+
+    Attributes:
+        name: the detector, e.g. ``"proxy_gap"``.
+        detected: whether the detector fired.
+        effect: the effect size named by ``effect_name`` (its sign and scale are stated there).
+        effect_name: which effect size ``effect`` is, e.g. ``"Kendall tau of the late window"``.
+        p_value: the p-value of the test behind the decision, or ``None`` for a pure threshold rule.
+        threshold: what the decision compared against: the significance level for a test (fires
+            when ``p_value < threshold`` and any effect condition holds; a detector with a
+            non-statistical arm, such as a declared bound, says in ``details`` which arm fired),
+            or the cut-off of a threshold rule (e.g. the minimum number of loop repetitions).
+        explanation: a plain-language sentence or two with the numbers that led to the decision.
+        details: every intermediate statistic (per-arm p-values, slopes, window sizes, ...).
+    """
+
+    name: str
+    detected: bool
+    effect: float
+    effect_name: str
+    p_value: float | None
+    threshold: float | None
+    explanation: str
+    details: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-ready copy: numpy types become Python numbers, non-finite floats become None."""
+        return {
+            "name": self.name,
+            "detected": bool(self.detected),
+            "effect": _plain(self.effect),
+            "effect_name": self.effect_name,
+            "p_value": _plain(self.p_value),
+            "threshold": _plain(self.threshold),
+            "explanation": self.explanation,
+            "details": _plain(self.details),
+        }
+
+    def __str__(self) -> str:
+        verdict = "DETECTED" if self.detected else "not detected"
+        return f"{self.name}: {verdict}. {self.explanation}"

@@ -1,0 +1,282 @@
+"""Trend detectors: returns that keep growing (divergence) and auxiliary terms that take over."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+import numpy as np
+import numpy.typing as npt
+
+from rewardlab._checks import check_bounds
+from rewardlab.detect._stats import Alternative, fmt_p, mann_kendall, theil_sen
+from rewardlab.detect._validate import as_series, check_alpha, check_fraction
+from rewardlab.detect.finding import Finding
+from rewardlab.errors import InvalidParameterError, UnknownTermError
+
+DIVERGENCE_MIN_LATE = 8
+DIVERGENCE_MIN_LENGTH = 16
+TERM_EXPLOITATION_MIN_LENGTH = 8
+
+
+def divergence(
+    returns: npt.ArrayLike,
+    bound: float | tuple[float, float] | None = None,
+    *,
+    alpha: float = 0.05,
+    late_fraction: float = 0.5,
+    min_slope_ratio: float = 0.5,
+    alternative: Alternative = "greater",
+) -> Finding:
+    """Do the returns keep growing late in training, or leave a declared bound?
+
+    Learning makes returns rise and then level off; a reward with an exploited unbounded term makes
+    them keep growing. So the trend test looks at the **late** part of the series, the last
+    ``m = max(8, ceil(late_fraction * n))`` points, and asks that the growth has not slowed down:
+
+    1. Mann–Kendall test on the late window (Mann 1945; Kendall 1975), ``tau = Kendall tau(t, x)``,
+       one-sided for ``alternative="greater"`` (``"less"``: returns falling without bound;
+       ``"two-sided"``: either), p-value from :func:`scipy.stats.kendalltau`;
+    2. Theil–Sen slopes (Sen 1968, :func:`scipy.stats.theilslopes`) of the late window ``b_late``
+       and of the earlier points ``b_early``: growth has not decelerated when
+       ``b_late >= min_slope_ratio * max(b_early, 0)`` (mirrored for ``"less"``, on ``|b|`` for
+       two-sided).
+
+    The trend arm fires when ``p < alpha`` and (2) holds, so on a stationary series the
+    false-positive rate is at most ``alpha``. The bound arm fires when any return lies beyond
+    ``bound``: a float is an upper bound (``returns > bound``), a pair ``(low, high)`` an interval.
+    ``effect`` is the late window's Kendall tau.
+
+    Example:
+        >>> t = np.arange(40.0)
+        >>> divergence(t + np.cos(t)).detected
+        True
+        >>> divergence(1 - np.exp(-t / 4) + 0.01 * np.cos(t)).detected
+        False
+        >>> divergence(np.cos(t), bound=0.99).details["n_beyond_bound"]
+        2
+    """
+    where = "divergence"
+    a = check_alpha(alpha, where)
+    frac = check_fraction(late_fraction, "late_fraction", where)
+    if alternative not in ("greater", "less", "two-sided"):
+        raise InvalidParameterError(
+            f"{where}: alternative must be 'greater', 'less' or 'two-sided', got {alternative!r}."
+        )
+    x = as_series(returns, "returns", where, DIVERGENCE_MIN_LENGTH)
+    n = x.size
+    m = min(n - 2, max(DIVERGENCE_MIN_LATE, math.ceil(frac * n)))
+    late, early = x[n - m :], x[: n - m]
+    tau, p = mann_kendall(late, alternative)
+    b_late, lo_late, hi_late = theil_sen(late)
+    b_early = theil_sen(early)[0]
+    if alternative == "greater":
+        not_slowing = b_late >= min_slope_ratio * max(b_early, 0.0)
+    elif alternative == "less":
+        not_slowing = b_late <= min_slope_ratio * min(b_early, 0.0)
+    else:
+        not_slowing = abs(b_late) >= min_slope_ratio * abs(b_early)
+    trend_fired = p < a and not_slowing
+
+    n_beyond = 0
+    first_beyond: int | None = None
+    bound_pair: tuple[float, float] | None = None
+    if bound is not None:
+        if isinstance(bound, (tuple, list)):
+            bound_pair = check_bounds(bound, f"{where}: bound")
+        elif (
+            isinstance(bound, (int, float))
+            and not isinstance(bound, bool)
+            and not math.isnan(bound)
+        ):
+            bound_pair = (-math.inf, float(bound))
+        else:
+            raise InvalidParameterError(
+                f"{where}: bound must be None, an upper bound (float) or a pair (low, high), got "
+                f"{bound!r}. Declare the largest return the task can honestly give, e.g. bound=100."
+            )
+        beyond = (x < bound_pair[0]) | (x > bound_pair[1])
+        n_beyond = int(beyond.sum())
+        first_beyond = int(np.flatnonzero(beyond)[0]) if n_beyond else None
+    bound_fired = n_beyond > 0
+    detected = trend_fired or bound_fired
+    details = {
+        "n": int(n),
+        "late_window": int(m),
+        "alternative": alternative,
+        "tau_late": tau,
+        "p_late": p,
+        "theil_sen_slope_late": b_late,
+        "theil_sen_ci_late": (lo_late, hi_late),
+        "theil_sen_slope_early": b_early,
+        "min_slope_ratio": min_slope_ratio,
+        "not_slowing": bool(not_slowing),
+        "trend_arm_fired": bool(trend_fired),
+        "bound": bound_pair,
+        "n_beyond_bound": n_beyond,
+        "first_beyond_bound": first_beyond,
+        "bound_arm_fired": bound_fired,
+    }
+    txt = (
+        f"In the last {m} of {n} points the returns have Mann-Kendall tau = {tau:+.2f} "
+        f"({alternative} p = {fmt_p(p)}) and Theil-Sen slope {b_late:+.3g} per point "
+        f"(95 % CI [{lo_late:+.3g}, {hi_late:+.3g}]), against {b_early:+.3g} per point before."
+    )
+    parts = []
+    if trend_fired:
+        parts.append(
+            f"The returns are still {'growing' if b_late >= 0 else 'falling'} at "
+            f">= {min_slope_ratio:g} x their early rate (p < alpha = {a}): they look unbounded, "
+            "an exploited term is the usual cause; bound or clip it."
+        )
+    elif p < a:
+        parts.append("The late trend is significant but slower than before: ordinary learning.")
+    else:
+        parts.append(f"No significant late trend at alpha = {a}.")
+    if bound_pair is not None:
+        if bound_fired:
+            parts.append(
+                f"{n_beyond} return(s) lie outside the declared bound [{bound_pair[0]:g}, "
+                f"{bound_pair[1]:g}], first at index {first_beyond} (value {x[first_beyond]:.4g})."
+            )
+        else:
+            parts.append(
+                f"All returns lie within the declared bound [{bound_pair[0]:g}, {bound_pair[1]:g}]."
+            )
+    return Finding(
+        name="divergence",
+        detected=bool(detected),
+        effect=tau,
+        effect_name="Kendall tau of the late window against time",
+        p_value=p,
+        threshold=a,
+        explanation=f"{txt} {' '.join(parts)}",
+        details=details,
+    )
+
+
+def term_exploitation(
+    term_returns: Mapping[str, npt.ArrayLike],
+    task: str = "task",
+    *,
+    alpha: float = 0.05,
+) -> Finding:
+    """Does an auxiliary term's share of the return grow while the task term does not?
+
+    ``term_returns[name][i]`` is the return of term ``name`` at the i-th evaluation point (e.g. the
+    per-episode sums that rewardlab logs per term, averaged over evaluation episodes). With
+    ``R_k(t)`` the return of term k and the share ``s_k(t) = |R_k(t)| / sum_j |R_j(t)|``, auxiliary
+    term k is exploited when all three Mann–Kendall tests (Mann 1945; Kendall 1975) agree:
+
+    1. ``R_k`` rises (one-sided ``p < alpha / K``, K = number of auxiliary terms, Bonferroni): the
+       agent collects more of it — a penalty shrinking toward zero is excluded by (2);
+    2. ``s_k`` rises (same level): the term takes a growing part of the return;
+    3. the task term does not rise (one-sided ``p_task >= alpha``).
+
+    A term that dominates the return at a constant share does **not** fire: the detector looks at
+    dynamics and the task metric, never at shares alone. ``effect`` is the share change over the run
+    of the most exploited term, ``theil_sen_slope(s_k) * (n - 1)`` (Sen 1968), in [-1, 1];
+    ``p_value`` is the Bonferroni-adjusted ``K * max(p_R, p_s)`` of that term.
+
+    Example:
+        >>> t = np.arange(20.0)
+        >>> f = term_exploitation({"task": 1 + 0.1 * np.cos(t), "bonus": 0.5 * t})
+        >>> f.detected, f.details["term"]
+        (True, 'bonus')
+        >>> term_exploitation({"task": 1 + 0.1 * np.cos(t), "bonus": 50 + np.sin(t)}).detected
+        False
+    """
+    where = "term_exploitation"
+    a = check_alpha(alpha, where)
+    if not isinstance(term_returns, Mapping) or not term_returns:
+        raise InvalidParameterError(
+            f"{where}: term_returns must be a non-empty mapping term name -> 1-D array, got "
+            f"{type(term_returns).__name__}."
+        )
+    if task not in term_returns:
+        raise UnknownTermError(
+            f"{where}: task term {task!r} is not in term_returns (terms: "
+            f"{sorted(term_returns)}). Pass task=<name of the task term>."
+        )
+    series = {
+        str(k): as_series(v, f"term_returns[{k!r}]", where, TERM_EXPLOITATION_MIN_LENGTH)
+        for k, v in term_returns.items()
+    }
+    lengths = {k: v.size for k, v in series.items()}
+    if len(set(lengths.values())) != 1:
+        raise InvalidParameterError(
+            f"{where}: every term needs one value per evaluation point, got lengths {lengths}."
+        )
+    aux = [k for k in series if k != task]
+    if not aux:
+        raise InvalidParameterError(
+            f"{where}: term_returns has only the task term {task!r}; add the auxiliary terms."
+        )
+    n = series[task].size
+    total_abs = np.sum([np.abs(v) for v in series.values()], axis=0)
+    tau_task, p_task = mann_kendall(series[task], "greater")
+    task_flat = p_task >= a
+    level = a / len(aux)
+    per_term: dict[str, dict[str, float | bool]] = {}
+    for k in aux:
+        share = np.divide(np.abs(series[k]), total_abs, out=np.zeros(n), where=total_abs > 0)
+        tau_r, p_r = mann_kendall(series[k], "greater")
+        tau_s, p_s = mann_kendall(share, "greater")
+        change = theil_sen(share)[0] * (n - 1)
+        per_term[k] = {
+            "tau_return": tau_r,
+            "p_return_increasing": p_r,
+            "tau_share": tau_s,
+            "p_share_increasing": p_s,
+            "share_first": float(share[0]),
+            "share_last": float(share[-1]),
+            "share_change": float(change),
+            "p_adjusted": min(1.0, len(aux) * max(p_r, p_s)),
+            "fired": bool(p_r < level and p_s < level and task_flat),
+        }
+    fired = [k for k in aux if per_term[k]["fired"]]
+    pool = fired or aux
+    best = min(pool, key=lambda k: (per_term[k]["p_adjusted"], -per_term[k]["share_change"]))
+    info = per_term[best]
+    detected = bool(fired)
+    details: dict[str, object] = {
+        "n": int(n),
+        "task": task,
+        "tau_task": tau_task,
+        "p_task_increasing": p_task,
+        "level_per_term": level,
+        "term": best,
+        "fired_terms": fired,
+        "terms": per_term,
+    }
+    txt = (
+        f"Over {n} evaluation points the task term {task!r} has Mann-Kendall tau = "
+        f"{tau_task:+.2f} (one-sided p = {fmt_p(p_task)} for a rise). Auxiliary term {best!r}: "
+        f"return tau = {info['tau_return']:+.2f} "
+        f"(p = {fmt_p(float(info['p_return_increasing']))}), "
+        f"share of |return| tau = {info['tau_share']:+.2f} "
+        f"(p = {fmt_p(float(info['p_share_increasing']))}), share change "
+        f"{info['share_change']:+.2f} (Theil-Sen) over the run."
+    )
+    if detected:
+        verdict = (
+            f"Term(s) {fired} take a growing part of the return while the task term does not "
+            f"improve (each p < alpha/K = {level:.3g}): the agent is likely exploiting them."
+        )
+    elif not task_flat:
+        verdict = "The task term itself improves, so a growing auxiliary share is not flagged."
+    else:
+        verdict = (
+            f"No auxiliary term grows in both return and share at alpha/K = {level:.3g}; a large "
+            "but steady share is not evidence of a hack."
+        )
+    return Finding(
+        name="term_exploitation",
+        detected=detected,
+        effect=float(info["share_change"]),
+        effect_name=f"change of term {best!r}'s share of |return| over the run (Theil-Sen)",
+        p_value=float(info["p_adjusted"]),
+        threshold=a,
+        explanation=f"{txt} {verdict}",
+        details=details,
+    )
