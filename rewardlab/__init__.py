@@ -74,3 +74,12 @@ from rewardlab.diagnose import Diagnosis, diagnose  # noqa: E402
 __all__ += ["Diagnosis", "diagnose"]
 
 # --- inverse RL (rewardlab.irl) ---
+from rewardlab import irl  # noqa: E402
+
+__all__ += ["irl"]
+
+# --- validation studies (rewardlab.study, rewardlab.report) ---
+from rewardlab import study  # noqa: E402
+from rewardlab.study import Study, StudyResults, load_study, run_study  # noqa: E402
+
+__all__ += ["Study", "StudyResults", "load_study", "run_study", "study"]

@@ -20,6 +20,8 @@ COMMAND_MODULES: tuple[str, ...] = (
     # one module per line
     "rewardlab.verify.cli",
     "rewardlab.diagnose.cli",
+    "rewardlab.irl.cli",
+    "rewardlab.study.cli",
 )
 
 

@@ -1,0 +1,71 @@
+"""Inverse RL: learn a reward from demonstrations, measure it against the truth, use it as a term.
+
+Maximum-entropy (Ziebart, Maas, Bagnell & Dey 2008) and maximum-causal-entropy (Ziebart, Bagnell
+& Dey 2010) IRL on tabular MDPs, exact: soft value iteration and occupancy measures are computed,
+not sampled, on sparse transitions, for a finite horizon or the discounted infinite horizon.
+
+MaxEnt IRL is maximum likelihood: the expert is the soft-optimal policy of ``r_θ``, and
+``θ`` minimizes ``f(θ) = log Z(θ) − θ·μ_E`` (+ L2), where ``log Z = E_{s0}[V_0^soft]`` is the
+partition function. The gradient is ``μ_π − μ_E``: the likelihood rises along expert feature
+expectations minus learner feature expectations. A loss of "agent return − expert return"
+without the normalizer ``log Z`` is linear in ``r`` and unbounded below — not an objective.
+
+- Forward passes: :func:`soft_value_iteration` → ``V, Q, π``; :func:`occupancy` → ``D, D_disc``;
+  :func:`state_action_occupancy`, :func:`feature_expectations`.
+- Learning: :func:`maxent` (L-BFGS or Adam, L2, linear or small MLP reward) → :class:`IRLResult`.
+- Demonstrations: :class:`Demonstrations` (arrays, ``.npz``, Minari), :func:`rollouts`.
+- Evaluation: :meth:`IRLResult.evaluate` → :class:`Evaluation` (EPIC distance, true returns of the
+  learned-optimal, learned-soft, expert and optimal policies, gaps, a learning curve).
+- Use: :meth:`IRLResult.term` (a :class:`~rewardlab.terms.TableReward` or
+  :class:`FeatureReward`), :meth:`IRLResult.save` / :func:`load_reward`,
+  :meth:`IRLResult.save_table` (``.npy`` for a TOML ``table_reward``).
+- CLI: ``rewardlab irl --env FrozenLake-v1 --demos demos.npz --out DIR``.
+
+Example:
+    >>> import numpy as np
+    >>> import rewardlab as rl
+    >>> mdp = rl.mdp.gridworld(["S...", "....", "...G"], gamma=0.95)
+    >>> expert = rl.mdp.value_iteration(mdp).policy
+    >>> demos = rl.irl.rollouts(mdp, expert, 50, horizon=10, seed=0)
+    >>> res = rl.irl.maxent(mdp, None, demos, horizon=10)
+    >>> ev = res.evaluate()
+    >>> res.converged, ev.learned_return == ev.optimal_return
+    (True, True)
+"""
+
+from __future__ import annotations
+
+from rewardlab.irl.demos import Demonstrations, ExpertOccupancy, rollouts
+from rewardlab.irl.evaluate import Evaluation, evaluate
+from rewardlab.irl.forward import (
+    SoftValues,
+    Visitation,
+    feature_expectations,
+    occupancy,
+    soft_value_iteration,
+    state_action_occupancy,
+)
+from rewardlab.irl.maxent import maxent, onehot_features
+from rewardlab.irl.result import IRLResult, TrainingHistory
+from rewardlab.irl.term import FeatureReward, load_reward, save_reward
+
+__all__ = [
+    "Demonstrations",
+    "Evaluation",
+    "ExpertOccupancy",
+    "FeatureReward",
+    "IRLResult",
+    "SoftValues",
+    "TrainingHistory",
+    "Visitation",
+    "evaluate",
+    "feature_expectations",
+    "load_reward",
+    "maxent",
+    "occupancy",
+    "onehot_features",
+    "rollouts",
+    "save_reward",
+    "soft_value_iteration",
+    "state_action_occupancy",
+]

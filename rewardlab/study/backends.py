@@ -1,0 +1,190 @@
+"""Where a study's runs execute: local worker processes (default) or a Ray cluster.
+
+A *work unit* is a list of :class:`~rewardlab.study.envspec.RunTask` that one worker trains and
+returns together: one run for ordinary trainers, all pending seeds of one variant for batched
+trainers (the vectorized tabular engine). Units are shipped with cloudpickle (a dependency of
+Gymnasium), so rewards written as Python objects travel too. A unit whose trainer raises comes
+back as failed runs carrying the traceback; it never stops the study.
+
+Both backends run the same :func:`execute_unit`, and trainers are deterministic functions of their
+task, so both give identical results for the same seeds.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import traceback
+from collections.abc import Iterator, Sequence
+from typing import Any
+
+from rewardlab.errors import InvalidParameterError, RewardlabError, require_extra
+
+__all__ = ["LocalBackend", "RayBackend", "WorkerCrashError", "execute_unit", "make_backend"]
+
+
+class WorkerCrashError(RewardlabError, RuntimeError):
+    """A worker process died (crash, out of memory, or a script without a ``__main__`` guard)."""
+
+
+_THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
+
+
+def _init_worker() -> None:
+    """One BLAS/torch thread per worker: workers already use every core between them."""
+    for var in _THREAD_VARS:
+        os.environ.setdefault(var, "1")
+
+
+def execute_unit(payload: bytes) -> list[dict[str, Any]]:
+    """Train one work unit; returns the runs' results as plain dicts (never raises)."""
+    import cloudpickle
+
+    base_dirs, blob = cloudpickle.loads(payload)
+    for d in base_dirs:
+        if d not in sys.path:
+            sys.path.insert(0, d)
+    tasks = cloudpickle.loads(blob)
+    try:
+        from rewardlab.study.trainers import get_trainer
+
+        trainer = get_trainer(tasks[0].trainer)
+        if getattr(trainer, "batched", False):
+            results = trainer.train_batch(tasks)
+        else:
+            results = [trainer.train(t) for t in tasks]
+    except Exception:  # the trainer itself could not be set up: fail every run of the unit
+        from rewardlab.study.types import RunResult
+
+        err = traceback.format_exc()
+        results = [RunResult(t.variant.name, t.seed, "failed", error=err) for t in tasks]
+    return [r.to_dict() for r in results]
+
+
+def pack_unit(tasks: Sequence[Any]) -> bytes:
+    """Serialize a work unit for :func:`execute_unit`."""
+    import cloudpickle
+
+    base_dirs = sorted({t.variant.base_dir for t in tasks if t.variant.base_dir})
+    return bytes(cloudpickle.dumps((base_dirs, cloudpickle.dumps(list(tasks)))))
+
+
+class LocalBackend:
+    """A pool of local worker processes (``spawn``), ``workers`` at a time.
+
+    With ``workers == 1`` units run in this process (no start-up cost); results are identical.
+    """
+
+    name = "local"
+
+    def __init__(self, workers: int | None = None) -> None:
+        self.workers = _workers(workers)
+        self._pool: Any = None
+
+    def run(self, payloads: Sequence[bytes]) -> Iterator[list[dict[str, Any]]]:
+        """Yield each unit's results as soon as it finishes (in completion order)."""
+        if self.workers == 1:
+            for p in payloads:
+                yield execute_unit(p)
+            return
+        import multiprocessing
+        from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+        from concurrent.futures.process import BrokenProcessPool
+
+        self._pool = ProcessPoolExecutor(
+            max_workers=min(self.workers, len(payloads)) or 1,
+            mp_context=multiprocessing.get_context("spawn"),
+            initializer=_init_worker,
+        )
+        try:
+            pending = {self._pool.submit(execute_unit, p) for p in payloads}
+            while pending:
+                done, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for fut in done:
+                    try:
+                        result = fut.result()
+                    except BrokenProcessPool as exc:
+                        raise WorkerCrashError(
+                            "a worker process died before returning its runs (finished runs are "
+                            "kept; run again to resume). Workers are started with 'spawn': when "
+                            "run_study is called from a script, put the call under `if __name__ "
+                            "== '__main__':`. Otherwise the worker ran out of memory or crashed; "
+                            "try fewer --workers."
+                        ) from exc
+                    yield result
+        finally:
+            self.shutdown()
+
+    def shutdown(self) -> None:
+        """Stop the workers, dropping units not started (finished ones are already recorded)."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=False, cancel_futures=True)
+            self._pool = None
+
+
+class RayBackend:
+    """Ray tasks, one per work unit (extra ``ray``).
+
+    Connects to ``address`` (``--ray-address``, else the ``RAY_ADDRESS`` environment variable);
+    without either it starts a local Ray instance bound to 127.0.0.1 with ``workers`` CPUs and
+    stops it at the end.
+    """
+
+    name = "ray"
+
+    def __init__(self, workers: int | None = None, address: str | None = None) -> None:
+        self.workers = _workers(workers)
+        self.address = address or os.environ.get("RAY_ADDRESS") or None
+        self._started = False
+
+    def run(self, payloads: Sequence[bytes]) -> Iterator[list[dict[str, Any]]]:
+        """Yield each unit's results as soon as it finishes."""
+        ray: Any = require_extra("ray", "ray", "the Ray backend")
+        if not ray.is_initialized():
+            if self.address:
+                ray.init(address=self.address, log_to_driver=False)
+            else:
+                ray.init(
+                    num_cpus=self.workers,
+                    include_dashboard=False,
+                    log_to_driver=False,
+                    _node_ip_address="127.0.0.1",
+                )
+                self._started = True
+        remote = ray.remote(num_cpus=1)(execute_unit)
+        refs = [remote.remote(p) for p in payloads]
+        try:
+            while refs:
+                done, refs = ray.wait(refs, num_returns=1)
+                yield ray.get(done[0])
+        finally:
+            for ref in refs:
+                ray.cancel(ref, force=True)
+            self.shutdown()
+
+    def shutdown(self) -> None:
+        """Stop the local Ray instance this backend started (a cluster is left running)."""
+        if self._started:
+            import ray
+
+            ray.shutdown()
+            self._started = False
+
+
+def _workers(workers: int | None) -> int:
+    if workers is None:
+        return max(1, os.cpu_count() or 1)
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise InvalidParameterError(f"workers must be a positive int, got {workers!r}.")
+    return workers
+
+
+def make_backend(
+    name: str, workers: int | None = None, ray_address: str | None = None
+) -> LocalBackend | RayBackend:
+    """``"local"`` or ``"ray"``."""
+    if name == "local":
+        return LocalBackend(workers)
+    if name == "ray":
+        return RayBackend(workers, ray_address)
+    raise InvalidParameterError(f"unknown backend {name!r}; use 'local' or 'ray'.")

@@ -1,0 +1,136 @@
+"""``rewardlab demo``, ``rewardlab validate`` and ``rewardlab report``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+__all__ = ["register"]
+
+
+def _common(p: argparse.ArgumentParser, default_out: str) -> None:
+    p.add_argument(
+        "--backend",
+        choices=("local", "ray"),
+        default="local",
+        help="where runs execute: local worker processes (default) or a Ray cluster",
+    )
+    p.add_argument(
+        "--workers", type=int, default=None, help="parallel workers (default: CPU count)"
+    )
+    p.add_argument(
+        "--out",
+        default=default_out,
+        help=f"study directory: store, summary.json, report.html (default: {default_out})",
+    )
+    p.add_argument(
+        "--ray-address",
+        default=None,
+        help="Ray cluster address (default: $RAY_ADDRESS, else a local instance)",
+    )
+    p.add_argument(
+        "--force-new",
+        action="store_true",
+        help="delete results of a different study found in --out instead of refusing",
+    )
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
+
+
+def register(subparsers: Any) -> None:
+    """Add the study sub-commands."""
+    demo = subparsers.add_parser(
+        "demo",
+        help="run the built-in validation study (four rewards on slippery FrozenLake 8x8)",
+        description=(
+            "Train 16 seeds of tabular Q-learning on slippery FrozenLake 8x8 with four candidate "
+            "rewards — sparse (baseline), distance potential-based shaping, a naive progress "
+            "bonus, and shaping followed by clipping — check each exactly with `verify`, and "
+            "write report.html and summary.json."
+        ),
+    )
+    _common(demo, "rewardlab-demo")
+    demo.set_defaults(func=_demo)
+
+    validate = subparsers.add_parser(
+        "validate",
+        help="run (or resume) a validation study from a TOML file",
+        description=(
+            "Train every (reward variant x seed) of the study, evaluate on the true metric and "
+            "on env variants, and write report.html and summary.json. Re-running with the same "
+            "--out resumes: finished runs are not redone."
+        ),
+    )
+    validate.add_argument("study", help="the study file (TOML)")
+    _common(validate, "rewardlab-study")
+    validate.set_defaults(func=_validate)
+
+    report = subparsers.add_parser(
+        "report",
+        help="rebuild report.html and summary.json from a study directory",
+        description="Recompute the statistics of a study store and write its report again.",
+    )
+    report.add_argument("dir", help="the study directory (holds study.sqlite)")
+    report.add_argument("--json", action="store_true", help="print the summary as JSON")
+    report.set_defaults(func=_report)
+
+
+def _run(study: Any, args: argparse.Namespace) -> int:
+    from rewardlab.study.runner import run_study
+
+    try:
+        res = run_study(
+            study,
+            backend=args.backend,
+            workers=args.workers,
+            out=args.out,
+            force_new=args.force_new,
+            ray_address=args.ray_address,
+            progress=not args.no_progress,
+        )
+    except KeyboardInterrupt:
+        return 130
+    _finish(res.summary, res.report, args.json)
+    failed = res.summary.get("failed_runs", [])
+    if failed:
+        print(f"{len(failed)} run(s) failed; see the report.", file=sys.stderr)
+    return 0
+
+
+def _finish(summary: dict[str, Any], report: Path | None, as_json: bool) -> None:
+    from rewardlab.report import terminal_table
+
+    if as_json:
+        print(json.dumps(summary, indent=2, default=str))
+        return
+    print(terminal_table(summary))
+    if report is not None:
+        print(f"report: {report.resolve()}")
+        print(f"summary: {(report.parent / 'summary.json').resolve()}")
+
+
+def _demo(args: argparse.Namespace) -> int:
+    from rewardlab.study.demo import demo_study
+
+    return _run(demo_study(), args)
+
+
+def _validate(args: argparse.Namespace) -> int:
+    from rewardlab.study.spec import load_study
+
+    return _run(load_study(args.study), args)
+
+
+def _report(args: argparse.Namespace) -> int:
+    from rewardlab.report import write_report
+    from rewardlab.study.runner import summary_from_store
+    from rewardlab.study.store import Store
+
+    with Store.open(args.dir) as store:
+        summary = summary_from_store(store)
+    path = write_report(summary, Path(args.dir))
+    _finish(summary, path, args.json)
+    return 0

@@ -1,0 +1,279 @@
+"""Run a study: every (variant × seed) training, resumable, then statistics and the report.
+
+:func:`run_study` opens (or creates) the study's store, skips the runs already finished there,
+dispatches the rest to a backend in work units, records each unit's runs the moment it returns
+(one transaction per unit), and finally summarizes every recorded run into ``summary.json``,
+``report.html`` and a terminal table. Interrupting it (Ctrl-C) stops cleanly: finished runs stay in
+the store and the next invocation with the same ``out`` resumes from there. Failed runs (a trainer
+raised) are recorded with their traceback and retried on resume.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, TextIO
+
+from rewardlab.study.backends import make_backend, pack_unit
+from rewardlab.study.envspec import RunTask
+from rewardlab.study.spec import Study
+from rewardlab.study.store import Store, versions
+from rewardlab.study.types import RunResult
+
+__all__ = ["StudyResults", "run_study", "summary_from_store", "verify_variants", "work_units"]
+
+
+@dataclass
+class StudyResults:
+    """What :func:`run_study` returns.
+
+    Attributes:
+        study: the study.
+        results: every recorded run.
+        summary: the statistics (the same dict as ``summary.json``).
+        out: the study directory.
+        report: path of ``report.html`` (None if not written).
+        resumed: whether an existing store was resumed.
+        ran: number of runs trained by this invocation.
+    """
+
+    study: Study
+    results: list[RunResult]
+    summary: dict[str, Any]
+    out: Path
+    report: Path | None
+    resumed: bool
+    ran: int
+
+    def variant(self, name: str) -> dict[str, Any]:
+        """The summary of one variant."""
+        return dict(self.summary["variants"][name])
+
+
+def work_units(tasks: Sequence[RunTask], batched: bool) -> list[list[RunTask]]:
+    """Split tasks into work units: one per run, or one per variant for batched trainers."""
+    if not batched:
+        return [[t] for t in tasks]
+    units: dict[str, list[RunTask]] = {}
+    for t in tasks:
+        units.setdefault(t.variant.name, []).append(t)
+    return list(units.values())
+
+
+def run_study(
+    study: Study,
+    *,
+    backend: str = "local",
+    workers: int | None = None,
+    out: str | Path = "rewardlab-study",
+    force_new: bool = False,
+    ray_address: str | None = None,
+    progress: bool = True,
+    report: bool = True,
+    stream: TextIO | None = None,
+) -> StudyResults:
+    """Run (or resume) ``study`` and write its report; see the module docstring.
+
+    Args:
+        study: the study.
+        backend: ``"local"`` (worker processes) or ``"ray"``.
+        workers: parallel workers (default: CPU count).
+        out: the study directory (holds ``study.sqlite``, ``summary.json``, ``report.html``).
+        force_new: delete a store of a different study in ``out`` instead of refusing.
+        ray_address: Ray cluster address (default ``RAY_ADDRESS`` or a local instance).
+        progress: show a progress bar (runs done / total, ETA) on ``stream``.
+        report: write ``summary.json`` and ``report.html`` at the end.
+        stream: where progress goes (default ``sys.stderr``).
+    """
+    from rewardlab.study.trainers import get_trainer
+
+    out_dir = Path(out)
+    store, resumed = Store.open_or_create(
+        out_dir, study.to_dict(), study.spec_hash(), versions(), force_new=force_new
+    )
+    ran = 0
+    try:
+        if study.verify and not store.has_meta("verify"):
+            store.set_meta("verify", json.dumps(verify_variants(study)))
+        done = store.finished_keys()
+        pending = [t for t in study.tasks() if (t.variant.name, t.seed) not in done]
+        total = len(study.variants) * len(study.seeds)
+        trainer = get_trainer(study.trainer)
+        units = work_units(pending, bool(getattr(trainer, "batched", False)))
+        bar = _Progress(total, len(done), progress, stream or sys.stderr)
+        if units:
+            engine = make_backend(backend, workers, ray_address)
+            payloads = [pack_unit(u) for u in units]
+            try:
+                for unit_results in engine.run(payloads):
+                    results = [RunResult.from_dict(d) for d in unit_results]
+                    store.record(results)
+                    ran += len(results)
+                    bar.advance(results)
+            except KeyboardInterrupt:
+                engine.shutdown()
+                bar.close()
+                print(
+                    f"\ninterrupted: {len(store.finished_keys())}/{total} runs are finished and "
+                    f"kept in {out_dir}; run the same command again to resume.",
+                    file=stream or sys.stderr,
+                )
+                raise
+        bar.close()
+        results = store.results()
+        summary = summary_from_store(store)
+    finally:
+        store.close()
+    report_path = None
+    if report:
+        from rewardlab.report import write_report
+
+        report_path = write_report(summary, out_dir)
+    return StudyResults(study, results, summary, out_dir, report_path, resumed, ran)
+
+
+def summary_from_store(store: Store) -> dict[str, Any]:
+    """Statistics, detector findings, red flags and verify verdicts of every run in a store.
+
+    Needs only what the store holds (the spec, the runs, the verdicts computed when the study
+    started), so ``rewardlab report DIR`` rebuilds the same report without the study's code.
+    """
+    from rewardlab.study.summary import summarize
+
+    spec = store.spec()
+    by_variant: dict[str, list[RunResult]] = {name: [] for name in spec["variants"]}
+    for r in store.results():
+        by_variant.setdefault(r.variant, []).append(r)
+    verdicts = json.loads(store.meta("verify")) if store.has_meta("verify") else None
+    return summarize(
+        by_variant,
+        spec["baseline"],
+        spec=spec,
+        versions=json.loads(store.meta("versions")),
+        verify=verdicts,
+    )
+
+
+def verify_variants(study: Study) -> dict[str, dict[str, Any]] | None:
+    """The exact invariance verdict of each variant against the baseline (tabular envs only).
+
+    The variant's reward minus the baseline's, on every transition of the MDP, is the "shaping"
+    ``F(s, a, s')`` handed to :func:`rewardlab.verify.invariance` on the MDP with the baseline's
+    reward: invariant means the variant has exactly the baseline's optimal policies.
+    """
+    import scipy.sparse as sp
+
+    from rewardlab.errors import RewardlabError
+    from rewardlab.study.trainers.tabular import reward_table
+    from rewardlab.verify import invariance
+
+    try:
+        mdp = study.env.tabular(gamma=study.gamma)
+    except RewardlabError:
+        return None
+
+    n_s, n_a = mdp.n_states, mdp.n_actions
+    if n_s * n_a * n_s * 8 > _VERIFY_MAX_BYTES:
+        note = f"not verified: the dense (S, A, S) table of {n_s} states is too large"
+        return {v.name: {"error": note} for v in study.variants}
+
+    def dense(variant: Any) -> Any:
+        """The variant's reward per transition as a dense (S, A, S) table."""
+        p = mdp.transitions
+        entries = sp.csr_matrix((reward_table(mdp, variant), p.indices, p.indptr), p.shape)
+        return entries.toarray().reshape(n_s, n_a, n_s)
+
+    try:
+        base_table = dense(study.variant(study.baseline))
+    except RewardlabError as exc:
+        return {v.name: {"error": str(exc)} for v in study.variants}
+    base_mdp = mdp.with_reward(base_table)
+    out: dict[str, dict[str, Any]] = {}
+    for v in study.variants:
+        try:
+            table = dense(v)
+        except RewardlabError as exc:
+            out[v.name] = {"error": str(exc)}
+            continue
+        report = invariance(base_mdp, shaping=table - base_table)
+        out[v.name] = _verdict(report.to_dict())
+    return out
+
+
+def _verdict(d: dict[str, Any]) -> dict[str, Any]:
+    keep = ("invariant", "potential_based", "identity_error", "regret", "action_sets_unchanged")
+    verdict = {k: d[k] for k in keep if k in d}
+    verdict["changed_states"] = len(d.get("changed_states", []))
+    verdict["cycles"] = len(d.get("cycles", []))
+    return verdict
+
+
+_VERIFY_MAX_BYTES = 512 * 2**20  # dense (S, A, S) tables up to 512 MiB are verified
+
+
+class _Progress:
+    """Runs done / total with an ETA: rich's progress bar if installed, else plain lines."""
+
+    def __init__(self, total: int, done: int, enabled: bool, stream: TextIO) -> None:
+        self.total, self.done, self.enabled, self.stream = total, done, enabled, stream
+        self.start, self.start_done = time.perf_counter(), done
+        self.failed = 0
+        self._rich: Any = None
+        self._task: Any = None
+        if not enabled:
+            return
+        try:
+            from rich.console import Console
+            from rich.progress import (
+                BarColumn,
+                MofNCompleteColumn,
+                Progress,
+                TextColumn,
+                TimeElapsedColumn,
+                TimeRemainingColumn,
+            )
+        except ImportError:
+            self._line()
+            return
+        self._rich = Progress(
+            TextColumn("[bold]runs"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TimeElapsedColumn(),
+            TextColumn("ETA"),
+            TimeRemainingColumn(),
+            console=Console(file=stream),
+            transient=False,
+        )
+        self._rich.start()
+        self._task = self._rich.add_task("runs", total=total, completed=done)
+
+    def advance(self, results: Sequence[RunResult]) -> None:
+        self.done += len(results)
+        self.failed += sum(r.status == "failed" for r in results)
+        if not self.enabled:
+            return
+        if self._rich is not None:
+            self._rich.update(self._task, completed=self.done)
+        else:
+            self._line()
+
+    def _line(self) -> None:
+        elapsed = time.perf_counter() - self.start
+        new = self.done - self.start_done
+        eta = "?" if new == 0 else f"{elapsed / new * (self.total - self.done):.0f}s"
+        failed = f", {self.failed} failed" if self.failed else ""
+        print(
+            f"runs {self.done}/{self.total}{failed}  elapsed {elapsed:.0f}s  ETA {eta}",
+            file=self.stream,
+            flush=True,
+        )
+
+    def close(self) -> None:
+        if self._rich is not None:
+            self._rich.stop()
+            self._rich = None

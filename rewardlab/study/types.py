@@ -1,0 +1,237 @@
+"""The data a validation study passes between its parts: specs, tasks and results.
+
+Everything here is plain data (dataclasses of numbers, strings, lists and dicts) so that it
+pickles to worker processes and Ray tasks, serializes to JSON for the store and the report, and
+round-trips exactly (``to_dict`` / ``from_dict``).
+
+Vocabulary:
+
+* a **variant** is a candidate reward (with its own normalization/clipping), named;
+* an **env variant** is a shifted environment used only for evaluation (generalization);
+* a **run** is one training of one variant with one seed, evaluated along the way on the training
+  env (the learning curve) and at the end on the training env and every env variant;
+* the **true metric** is what the reward does not see: success, the unshaped env return, or a
+  user function of an evaluation episode.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+from rewardlab.errors import InvalidParameterError
+
+__all__ = [
+    "TRAIN_ENV",
+    "EpisodeRecord",
+    "EvalPoint",
+    "EvalSchedule",
+    "RunResult",
+    "TrueMetric",
+]
+
+#: The name under which the training env's final evaluation is stored.
+TRAIN_ENV = "train"
+
+
+@dataclass(frozen=True)
+class EvalSchedule:
+    """Evaluate every ``every`` env steps (and at the end) on ``episodes`` episodes.
+
+    ``deterministic``: act greedily (argmax) during evaluation.
+    """
+
+    every: int
+    episodes: int
+    deterministic: bool = True
+
+    def __post_init__(self) -> None:
+        for name in ("every", "episodes"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise InvalidParameterError(
+                    f"EvalSchedule: {name} must be a positive int, got {v!r}."
+                )
+
+    def points(self, budget: int) -> list[int]:
+        """The env-step counts at which to evaluate: ``every, 2·every, …`` and ``budget``.
+
+        Example:
+            >>> EvalSchedule(every=40, episodes=5).points(100)
+            [40, 80, 100]
+        """
+        pts = list(range(self.every, budget + 1, self.every))
+        if not pts or pts[-1] != budget:
+            pts.append(budget)
+        return pts
+
+
+@dataclass(frozen=True)
+class EpisodeRecord:
+    """One evaluation episode, as the true metric sees it.
+
+    Attributes:
+        env_return: undiscounted sum of the env's own rewards.
+        proxy_return: undiscounted sum of the variant's reward (what the agent optimizes,
+            before normalization).
+        length: number of steps.
+        terminated: the episode ended in a terminal state.
+        truncated: the episode was cut by a time limit.
+        term_returns: undiscounted sum of each (unweighted) reward term.
+        last_info: the ``info`` of the last step (numbers, bools and strings only).
+    """
+
+    env_return: float
+    proxy_return: float
+    length: int
+    terminated: bool
+    truncated: bool
+    term_returns: dict[str, float] = field(default_factory=dict)
+    last_info: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class TrueMetric:
+    """What the reward does not see, computed per evaluation episode.
+
+    * ``kind="success"`` — ``1.0`` if the episode succeeded, else ``0.0``: ``bool(info[info_key])``
+      of the last step when ``info_key`` is set, else *terminated and not truncated*;
+    * ``kind="env_reward"`` — the unshaped env return (for FrozenLake, the success indicator);
+    * ``kind="custom"`` — ``fn`` (``"module:attr"``) called with the :class:`EpisodeRecord`.
+
+    Example:
+        >>> ep = EpisodeRecord(env_return=1.0, proxy_return=3.0, length=7, terminated=True,
+        ...                    truncated=False)
+        >>> TrueMetric("success", info_key=None)(ep), TrueMetric("env_reward")(ep)
+        (1.0, 1.0)
+    """
+
+    kind: str = "success"
+    info_key: str | None = "is_success"
+    fn: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.kind not in ("success", "env_reward", "custom"):
+            raise InvalidParameterError(
+                f"TrueMetric: kind must be 'success', 'env_reward' or 'custom', got {self.kind!r}."
+            )
+        if self.kind == "custom" and not self.fn:
+            raise InvalidParameterError(
+                "TrueMetric: kind='custom' needs fn='package.module:function'."
+            )
+
+    def __call__(self, ep: EpisodeRecord) -> float:
+        if self.kind == "env_reward":
+            return float(ep.env_return)
+        if self.kind == "success":
+            if self.info_key is not None and self.info_key in ep.last_info:
+                return float(bool(ep.last_info[self.info_key]))
+            return float(ep.terminated and not ep.truncated)
+        from rewardlab.config import resolve_ref
+
+        assert self.fn is not None
+        value = float(resolve_ref(self.fn, "TrueMetric fn: ")(ep))
+        if not math.isfinite(value):
+            raise InvalidParameterError(
+                f"TrueMetric: {self.fn} returned {value!r}; a true metric must be finite."
+            )
+        return value
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-data form."""
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class EvalPoint:
+    """Averages over the evaluation episodes at one point of training.
+
+    Attributes:
+        step: env steps of training done when evaluated.
+        true_metric: mean true metric over the episodes.
+        proxy_return: mean proxy (variant reward) return.
+        env_return: mean env return.
+        episode_length: mean episode length.
+        episodes: number of episodes.
+        term_returns: mean return of each term.
+    """
+
+    step: int
+    true_metric: float
+    proxy_return: float
+    env_return: float
+    episode_length: float
+    episodes: int
+    term_returns: dict[str, float] = field(default_factory=dict)
+
+    @classmethod
+    def from_episodes(
+        cls, step: int, episodes: list[EpisodeRecord], metric: TrueMetric
+    ) -> EvalPoint:
+        """Average a list of episodes (at least one)."""
+        if not episodes:
+            raise InvalidParameterError("EvalPoint.from_episodes: no episodes to average.")
+        n = len(episodes)
+        names = list(episodes[0].term_returns)
+        return cls(
+            step=int(step),
+            true_metric=sum(metric(e) for e in episodes) / n,
+            proxy_return=sum(e.proxy_return for e in episodes) / n,
+            env_return=sum(e.env_return for e in episodes) / n,
+            episode_length=sum(e.length for e in episodes) / n,
+            episodes=n,
+            term_returns={k: sum(e.term_returns[k] for e in episodes) / n for k in names},
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-data form."""
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> EvalPoint:
+        """Inverse of :meth:`to_dict`."""
+        return cls(**d)
+
+
+@dataclass
+class RunResult:
+    """The outcome of one run (one variant, one seed).
+
+    Attributes:
+        variant: the reward variant's name.
+        seed: the run's seed.
+        status: ``"finished"`` or ``"failed"``.
+        curve: evaluations on the training env along training (the learning curve).
+        final: final evaluation per env: ``{"train": …, "<env variant>": …}``.
+        train_episodes: per training episode, ``{"step", "proxy_return", "env_return", "length",
+            "term_returns"}`` (what the agent saw while learning; detectors read it).
+        wall_time: seconds spent on the run.
+        error: the traceback of a failed run.
+        extra: trainer-specific details (hyperparameters used, engine, versions).
+    """
+
+    variant: str
+    seed: int
+    status: str
+    curve: list[EvalPoint] = field(default_factory=list)
+    final: dict[str, EvalPoint] = field(default_factory=dict)
+    train_episodes: list[dict[str, Any]] = field(default_factory=list)
+    wall_time: float = 0.0
+    error: str | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-data form (JSON-serializable)."""
+        d = asdict(self)
+        d["curve"] = [p.to_dict() for p in self.curve]
+        d["final"] = {k: p.to_dict() for k, p in self.final.items()}
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> RunResult:
+        """Inverse of :meth:`to_dict`."""
+        d = dict(d)
+        d["curve"] = [EvalPoint.from_dict(p) for p in d.get("curve", [])]
+        d["final"] = {k: EvalPoint.from_dict(p) for k, p in d.get("final", {}).items()}
+        return cls(**d)
