@@ -14,11 +14,11 @@ import numpy as np
 
 from rewardlab._checks import check_gamma, check_positive
 from rewardlab.errors import InvalidParameterError, TermShapeError
+from rewardlab.normalize._base import StatsNormalizer
 from rewardlab.normalize._validate import (
     Clip,
     check_state_keys,
     parse_clip,
-    raise_nonfinite_stats,
     step_arrays,
 )
 from rewardlab.normalize.running_stats import (
@@ -26,7 +26,6 @@ from rewardlab.normalize.running_stats import (
     RunningStats,
     batch_moments,
     combine_moments,
-    merge,
 )
 
 __all__ = ["SEMANTICS", "ReturnScaling", "advance_returns", "scale_rewards"]
@@ -104,7 +103,7 @@ def scale_rewards(reward: np.ndarray, scale: float, clip: Clip) -> np.ndarray:
     return out
 
 
-class ReturnScaling:
+class ReturnScaling(StatsNormalizer):
     r"""Divide each reward by the running std of a per-env discounted return ``G``.
 
     ``r̃_t = clip(r_t / √(σ²_t + ε))``, where ``σ²_t`` is the running population variance (Chan et
@@ -228,27 +227,7 @@ class ReturnScaling:
         """``"episodic"``, ``"gymnasium"`` or ``"sb3"``."""
         return self._semantics
 
-    @property
-    def epsilon(self) -> float:
-        """ε under the square root."""
-        return self._epsilon
-
-    @property
-    def clip(self) -> Clip:
-        """``(low, high)`` applied to the scaled reward, or None."""
-        return self._clip
-
     # --- state ---------------------------------------------------------------------------------
-    @property
-    def stats(self) -> RunningStats:
-        """The running statistics of the accumulator values."""
-        return RunningStats(mean=self._mean, var=self._var, count=self._count)
-
-    @property
-    def scale(self) -> float:
-        """``√(σ² + ε)``, the current divisor."""
-        return self._scale
-
     @property
     def num_envs(self) -> int | None:
         """N, fixed by the first :meth:`normalize` call (None before it)."""
@@ -259,38 +238,17 @@ class ReturnScaling:
         """A float64 copy of the per-env accumulator ``G`` (None before the first call)."""
         return None if self._g is None else self._g.astype(np.float64)
 
-    @property
-    def frozen(self) -> bool:
-        """When True, :meth:`normalize` does not update the statistics."""
-        return self._frozen
-
-    def freeze(self) -> None:
-        """Stop updating the statistics (evaluation). See the class notes for ``"sb3"``."""
-        self._frozen = True
-
-    def unfreeze(self) -> None:
-        """Resume updating the statistics."""
-        self._frozen = False
-
-    def _set_stats(self, mean: float, var: float, count: float) -> None:
-        self._mean, self._var, self._count = mean, var, count
-        self._scale = math.sqrt(var + self._epsilon)
-
     def _commit_batch(self, x: np.ndarray) -> None:
         b_mean, b_m2 = batch_moments(x)
         mean, var, count = combine_moments(
             self._mean, self._var, self._count, b_mean, b_m2, x.shape[0]
         )
-        if not (math.isfinite(mean) and math.isfinite(var)):
-            raise_nonfinite_stats(mean, var, "ReturnScaling.normalize")
-        self._set_stats(mean, var, count)
+        self._commit(mean, var, count)
 
     def _commit_one(self, x: float) -> None:
         # The batch of one sample x: mean x, variance 0 (as np.mean / np.var give exactly).
         mean, var, count = combine_moments(self._mean, self._var, self._count, x, 0.0, 1)
-        if not (math.isfinite(mean) and math.isfinite(var)):
-            raise_nonfinite_stats(mean, var, "ReturnScaling.normalize")
-        self._set_stats(mean, var, count)
+        self._commit(mean, var, count)
 
     # --- the hot path --------------------------------------------------------------------------
     def normalize(
@@ -471,16 +429,7 @@ class ReturnScaling:
                         "accumulator can be merged. Merge normalizers built with the same "
                         "arguments."
                     )
-            stats = other.stats
-        elif isinstance(other, RunningStats):
-            stats = other
-        else:
-            raise InvalidParameterError(
-                "ReturnScaling.merge_stats: expected a ReturnScaling or RunningStats, got "
-                f"{type(other).__name__}. Pass the other worker's normalizer or its .stats."
-            )
-        m = merge(self.stats, stats)
-        self._set_stats(m.mean, m.var, m.count)
+        self._merge(other)
 
     def state_dict(self) -> dict[str, Any]:
         """Plain data (str, float, list, None) to save beside a checkpoint.

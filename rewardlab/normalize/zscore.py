@@ -2,18 +2,16 @@
 
 from __future__ import annotations
 
-import math
 from typing import Any, ClassVar
 
 import numpy as np
 
 from rewardlab._checks import check_positive
 from rewardlab.errors import InvalidParameterError
+from rewardlab.normalize._base import StatsNormalizer
 from rewardlab.normalize._validate import (
-    Clip,
     check_state_keys,
     parse_clip,
-    raise_nonfinite_stats,
     step_arrays,
 )
 from rewardlab.normalize.running_stats import (
@@ -21,7 +19,6 @@ from rewardlab.normalize.running_stats import (
     RunningStats,
     batch_moments,
     combine_moments,
-    merge,
 )
 
 __all__ = ["RewardZScore"]
@@ -29,7 +26,7 @@ __all__ = ["RewardZScore"]
 _STATE_KEYS = ("type", "epsilon", "clip", "stats")
 
 
-class RewardZScore:
+class RewardZScore(StatsNormalizer):
     r"""``r̃_t = clip((r_t − μ_t) / √(σ²_t + ε))`` with the running stats of the raw rewards.
 
     ``μ_t, σ²_t`` are the running mean and population variance (Chan et al., 1979; see
@@ -77,48 +74,6 @@ class RewardZScore:
         self._clip = parse_clip(clip, where)
         self._frozen = False
         self._set_stats(0.0, 1.0, INITIAL_COUNT)
-
-    @property
-    def epsilon(self) -> float:
-        """ε under the square root."""
-        return self._epsilon
-
-    @property
-    def clip(self) -> Clip:
-        """``(low, high)`` applied to the z-score, or None."""
-        return self._clip
-
-    @property
-    def stats(self) -> RunningStats:
-        """The running statistics of the raw rewards."""
-        return RunningStats(mean=self._mean, var=self._var, count=self._count)
-
-    @property
-    def scale(self) -> float:
-        """``√(σ² + ε)``, the current divisor."""
-        return self._scale
-
-    @property
-    def frozen(self) -> bool:
-        """When True, :meth:`normalize` does not update the statistics."""
-        return self._frozen
-
-    def freeze(self) -> None:
-        """Stop updating the statistics (evaluation)."""
-        self._frozen = True
-
-    def unfreeze(self) -> None:
-        """Resume updating the statistics."""
-        self._frozen = False
-
-    def _set_stats(self, mean: float, var: float, count: float) -> None:
-        self._mean, self._var, self._count = mean, var, count
-        self._scale = math.sqrt(var + self._epsilon)
-
-    def _commit(self, mean: float, var: float, count: float) -> None:
-        if not (math.isfinite(mean) and math.isfinite(var)):
-            raise_nonfinite_stats(mean, var, "RewardZScore.normalize")
-        self._set_stats(mean, var, count)
 
     def normalize(
         self,
@@ -182,17 +137,7 @@ class RewardZScore:
 
     def merge_stats(self, other: RewardZScore | RunningStats) -> None:
         """Combine another worker's reward statistics into these (Chan et al., see ``merge``)."""
-        if isinstance(other, RewardZScore):
-            stats = other.stats
-        elif isinstance(other, RunningStats):
-            stats = other
-        else:
-            raise InvalidParameterError(
-                "RewardZScore.merge_stats: expected a RewardZScore or RunningStats, got "
-                f"{type(other).__name__}. Pass the other worker's normalizer or its .stats."
-            )
-        m = merge(self.stats, stats)
-        self._set_stats(m.mean, m.var, m.count)
+        self._merge(other)
 
     def state_dict(self) -> dict[str, Any]:
         """Plain data: ``type``, ``epsilon``, ``clip`` (None or ``[low, high]``), ``stats``.

@@ -9,7 +9,14 @@ from rewardlab.errors import LintWarning
 from rewardlab.pipeline import RewardPipeline
 from rewardlab.reward import Reward
 
-__all__ = ["INFO_ENV", "INFO_EPISODE_TERMS", "INFO_RAW", "INFO_TERMS", "build_pipeline"]
+__all__ = [
+    "INFO_ENV",
+    "INFO_EPISODE_TERMS",
+    "INFO_RAW",
+    "INFO_TERMS",
+    "PipelineAccess",
+    "build_pipeline",
+]
 
 INFO_TERMS = "reward_terms"  # per step: {name: unweighted value}
 INFO_ENV = "reward_env"  # per step: the env's own reward
@@ -47,3 +54,19 @@ def build_pipeline(
                 stacklevel=4,
             )
     return pipeline
+
+
+class PipelineAccess:
+    """The ``reward`` and ``normalizer`` properties every reward wrapper exposes."""
+
+    pipeline: RewardPipeline
+
+    @property
+    def reward(self) -> Reward:
+        """The reward this wrapper computes."""
+        return self.pipeline.reward
+
+    @property
+    def normalizer(self) -> Any:
+        """The normalizer (its ``state_dict()`` belongs beside your checkpoint), or None."""
+        return self.pipeline.normalizer

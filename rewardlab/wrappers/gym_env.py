@@ -30,13 +30,14 @@ from rewardlab.wrappers._common import (
     INFO_EPISODE_TERMS,
     INFO_RAW,
     INFO_TERMS,
+    PipelineAccess,
     build_pipeline,
 )
 
 __all__ = ["RewardEnv"]
 
 
-class RewardEnv(gym.Wrapper):
+class RewardEnv(PipelineAccess, gym.Wrapper):
     """Replace the env's reward by a :class:`~rewardlab.Reward`, normalized and clipped.
 
     ``info`` gains ``"reward_terms"`` (``{name: unweighted value}``), ``"reward_env"`` (the env's
@@ -77,16 +78,6 @@ class RewardEnv(gym.Wrapper):
         )
         self.pipeline.bind(1)
         self._obs: Any = None
-
-    @property
-    def reward(self) -> Reward:
-        """The reward this wrapper computes."""
-        return self.pipeline.reward
-
-    @property
-    def normalizer(self) -> Any:
-        """The normalizer (its ``state_dict()`` belongs beside your checkpoint), or None."""
-        return self.pipeline.normalizer
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None

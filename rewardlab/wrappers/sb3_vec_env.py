@@ -26,13 +26,14 @@ from rewardlab.wrappers._common import (
     INFO_EPISODE_TERMS,
     INFO_RAW,
     INFO_TERMS,
+    PipelineAccess,
     build_pipeline,
 )
 
 __all__ = ["RewardVecEnv"]
 
 
-class RewardVecEnv(VecEnvWrapper):
+class RewardVecEnv(PipelineAccess, VecEnvWrapper):
     """Replace an SB3 VecEnv's rewards by a :class:`~rewardlab.Reward`.
 
     Arguments are those of :class:`rewardlab.wrappers.RewardEnv`. Rewards are returned as
@@ -64,16 +65,6 @@ class RewardVecEnv(VecEnvWrapper):
         self._obs: Any = None
         self._actions: Any = None
         self._original_reward = np.zeros(self.num_envs)
-
-    @property
-    def reward(self) -> Reward:
-        """The reward this wrapper computes."""
-        return self.pipeline.reward
-
-    @property
-    def normalizer(self) -> Any:
-        """The normalizer (its ``state_dict()`` belongs beside your checkpoint), or None."""
-        return self.pipeline.normalizer
 
     def get_original_reward(self) -> np.ndarray:
         """The env's own rewards of the last step (before rewardlab)."""

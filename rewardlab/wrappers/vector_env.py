@@ -40,6 +40,7 @@ from rewardlab.wrappers._common import (
     INFO_EPISODE_TERMS,
     INFO_RAW,
     INFO_TERMS,
+    PipelineAccess,
     build_pipeline,
 )
 
@@ -66,7 +67,7 @@ def _row(batch: Any, i: int) -> Any:
     return batch[i]
 
 
-class VectorRewardEnv(gym.vector.VectorWrapper):
+class VectorRewardEnv(PipelineAccess, gym.vector.VectorWrapper):
     """Replace a vector env's rewards by a :class:`~rewardlab.Reward` (see the module docstring).
 
     Arguments are those of :class:`rewardlab.wrappers.RewardEnv`.
@@ -96,16 +97,6 @@ class VectorRewardEnv(gym.vector.VectorWrapper):
         self.pipeline.bind(self.num_envs)
         self._obs: Any = None
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
-
-    @property
-    def reward(self) -> Reward:
-        """The reward this wrapper computes."""
-        return self.pipeline.reward
-
-    @property
-    def normalizer(self) -> Any:
-        """The normalizer (its ``state_dict()`` belongs beside your checkpoint), or None."""
-        return self.pipeline.normalizer
 
     def reset(
         self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None
