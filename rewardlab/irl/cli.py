@@ -27,51 +27,22 @@ from typing import Any
 
 import numpy as np
 
-from rewardlab.errors import ConfigError, EnvInterfaceError
+from rewardlab._cli_utils import key_value_pairs, load_tabular_mdp
+from rewardlab.errors import ConfigError
 
 __all__ = ["register", "run"]
 
-
-def _value(text: str) -> Any:
-    low = text.lower()
-    if low in ("true", "false"):
-        return low == "true"
-    if low in ("none", "null"):
-        return None
-    try:
-        return json.loads(text)
-    except ValueError:
-        return text
-
-
-def _env_args(items: list[str] | None) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for item in items or []:
-        if "=" not in item:
-            raise ConfigError(f"rewardlab irl: --env-arg expects KEY=VALUE, got {item!r}.")
-        key, value = item.split("=", 1)
-        out[key.strip()] = _value(value.strip())
-    return out
+_PROG = "rewardlab irl"
 
 
 def _load_mdp(args: argparse.Namespace) -> Any:
-    from rewardlab import mdp as mdp_mod
-
-    path = Path(args.env)
-    if path.is_file():
-        return mdp_mod.gridworld(path.read_text(), gamma=args.gamma, slip=args.slip)
-    import gymnasium
-
-    try:
-        env = gymnasium.make(args.env, **_env_args(args.env_arg))
-    except gymnasium.error.Error as exc:
-        raise EnvInterfaceError(
-            f"rewardlab irl: --env {args.env!r} is neither a file nor a Gymnasium env id ({exc}). "
-            "Pass a toy-text env id such as FrozenLake-v1 or the path of an ASCII map."
-        ) from exc
-    except TypeError as exc:
-        raise ConfigError(f"rewardlab irl: bad --env-arg for {args.env!r}: {exc}") from exc
-    return mdp_mod.from_gymnasium(env, gamma=args.gamma)
+    return load_tabular_mdp(
+        args.env,
+        gamma=args.gamma,
+        env_args=key_value_pairs(args.env_arg, "--env-arg", _PROG),
+        prog=_PROG,
+        slip=args.slip,
+    )
 
 
 def _features(spec: str, mdp: Any) -> np.ndarray:

@@ -16,104 +16,32 @@ not, 2 on bad input.
 from __future__ import annotations
 
 import argparse
-import importlib
 import json
-import os
-import sys
-from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from rewardlab.errors import ConfigError, EnvInterfaceError
+from rewardlab._cli_utils import key_value_pairs, load_tabular_mdp, resolve_cli_ref
+from rewardlab.errors import ConfigError
 
 __all__ = ["register", "run"]
 
-
-def _parse_value(text: str) -> Any:
-    low = text.lower()
-    if low in ("true", "false"):
-        return low == "true"
-    if low in ("none", "null"):
-        return None
-    try:
-        return json.loads(text)
-    except ValueError:
-        return text
-
-
-def _pairs(items: list[str] | None, flag: str) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for item in items or []:
-        if "=" not in item:
-            raise ConfigError(f"rewardlab verify: {flag} expects KEY=VALUE, got {item!r}.")
-        key, value = item.split("=", 1)
-        out[key.strip()] = _parse_value(value.strip())
-    return out
-
-
-def _resolve(spec: str, flag: str) -> Any:
-    """Load ``module:attr`` or a ``.npy`` file."""
-    path = Path(spec)
-    if spec.endswith(".npy"):
-        if not path.is_file():
-            raise ConfigError(f"rewardlab verify: {flag} file {spec!r} does not exist.")
-        return np.load(path, allow_pickle=False)
-    if ":" not in spec:
-        raise ConfigError(
-            f"rewardlab verify: {flag} must be 'module:attr' or a .npy file, got {spec!r}. "
-            "Example: --potential my_shaping:phi"
-        )
-    module_name, attr = spec.split(":", 1)
-    cwd = os.getcwd()
-    if cwd not in sys.path:
-        sys.path.insert(0, cwd)
-    try:
-        module = importlib.import_module(module_name)
-    except ImportError as exc:
-        raise ConfigError(
-            f"rewardlab verify: cannot import module {module_name!r} from {flag} {spec!r}: {exc}. "
-            "Run from the directory that holds it or put it on PYTHONPATH."
-        ) from exc
-    obj: Any = module
-    for part in attr.split("."):
-        if not hasattr(obj, part):
-            raise ConfigError(
-                f"rewardlab verify: module {module_name!r} has no attribute {attr!r} ({flag} "
-                f"{spec!r})."
-            )
-        obj = getattr(obj, part)
-    return obj
+_PROG = "rewardlab verify"
 
 
 def _load_mdp(args: argparse.Namespace) -> Any:
-    from rewardlab import mdp as mdp_mod
+    return load_tabular_mdp(
+        args.source,
+        gamma=args.gamma,
+        env_args=key_value_pairs(args.env_arg, "--env-arg", _PROG),
+        prog=_PROG,
+        slip=args.slip,
+        rewards=key_value_pairs(args.reward, "--reward", _PROG) or None,
+        step_reward=args.step_reward,
+        terminal_cells=args.terminal_cells,
+    )
 
-    source = args.source
-    path = Path(source)
-    if path.is_file():
-        text = path.read_text()
-        rewards = _pairs(args.reward, "--reward") or None
-        return mdp_mod.gridworld(
-            text,
-            gamma=args.gamma,
-            slip=args.slip,
-            rewards=rewards,
-            step_reward=args.step_reward,
-            terminal_cells=args.terminal_cells,
-        )
-    import gymnasium
 
-    try:
-        env = gymnasium.make(source, **_pairs(args.env_arg, "--env-arg"))
-    except gymnasium.error.Error as exc:
-        raise EnvInterfaceError(
-            f"rewardlab verify: {source!r} is neither a file nor a Gymnasium env id ({exc}). "
-            "Pass a toy-text env id such as FrozenLake-v1 or the path of an ASCII map."
-        ) from exc
-    except TypeError as exc:
-        raise ConfigError(f"rewardlab verify: bad --env-arg for {source!r}: {exc}") from exc
-    return mdp_mod.from_gymnasium(env, gamma=args.gamma)
+def _resolve(spec: str, flag: str) -> Any:
+    return resolve_cli_ref(spec, flag, _PROG)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -1,0 +1,95 @@
+"""Argument helpers shared by the sub-commands (``KEY=VALUE`` pairs, references, tabular envs)."""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from rewardlab.errors import ConfigError, EnvInterfaceError
+
+__all__ = ["key_value_pairs", "load_tabular_mdp", "parse_value", "resolve_cli_ref"]
+
+
+def parse_value(text: str) -> Any:
+    """``true``/``false``/``none`` and JSON literals become Python values; anything else a str.
+
+    Example:
+        >>> parse_value("8"), parse_value("false"), parse_value("8x8"), parse_value("[1, 2]")
+        (8, False, '8x8', [1, 2])
+    """
+    low = text.lower()
+    if low in ("true", "false"):
+        return low == "true"
+    if low in ("none", "null"):
+        return None
+    try:
+        return json.loads(text)
+    except ValueError:
+        return text
+
+
+def key_value_pairs(items: list[str] | None, flag: str, prog: str) -> dict[str, Any]:
+    """Parse repeated ``KEY=VALUE`` arguments of ``flag``."""
+    out: dict[str, Any] = {}
+    for item in items or []:
+        if "=" not in item:
+            raise ConfigError(f"{prog}: {flag} expects KEY=VALUE, got {item!r}.")
+        key, value = item.split("=", 1)
+        out[key.strip()] = parse_value(value.strip())
+    return out
+
+
+def resolve_cli_ref(spec: str, flag: str, prog: str) -> Any:
+    """Load a ``.npy`` file or import ``module:attr`` (the current directory is on the path)."""
+    from rewardlab.config import resolve_ref
+
+    if spec.endswith(".npy"):
+        path = Path(spec)
+        if not path.is_file():
+            raise ConfigError(f"{prog}: {flag} file {spec!r} does not exist.")
+        return np.load(path, allow_pickle=False)
+    if ":" not in spec:
+        raise ConfigError(
+            f"{prog}: {flag} must be 'module:attr' or a .npy file, got {spec!r}. "
+            "Example: my_shaping:phi"
+        )
+    cwd = os.getcwd()
+    if cwd not in sys.path:
+        sys.path.insert(0, cwd)
+    return resolve_ref(spec, f"{prog}: {flag} ")
+
+
+def load_tabular_mdp(
+    source: str,
+    *,
+    gamma: float,
+    env_args: dict[str, Any],
+    prog: str,
+    **grid: Any,
+) -> Any:
+    """A :class:`~rewardlab.mdp.TabularMDP` from an ASCII map file or a Gymnasium toy-text id.
+
+    ``grid`` holds :func:`rewardlab.mdp.gridworld`'s options for map files (``slip``, ...).
+    """
+    from rewardlab import mdp as mdp_mod
+
+    path = Path(source)
+    if path.is_file():
+        return mdp_mod.gridworld(path.read_text(), gamma=gamma, **grid)
+    import gymnasium
+
+    try:
+        env = gymnasium.make(source, **env_args)
+    except gymnasium.error.Error as exc:
+        raise EnvInterfaceError(
+            f"{prog}: {source!r} is neither a file nor a Gymnasium env id ({exc}). Pass a "
+            "toy-text env id such as FrozenLake-v1 or the path of an ASCII map."
+        ) from exc
+    except TypeError as exc:
+        raise ConfigError(f"{prog}: bad --env-arg for {source!r}: {exc}") from exc
+    return mdp_mod.from_gymnasium(env, gamma=gamma)
