@@ -3,28 +3,18 @@
 from __future__ import annotations
 
 import json
-import os
 import re
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from shared_data import shared_data
 
 import rewardlab as rl
 from rewardlab.epic import EpicEstimate, canonicalize, epic_distance, pearson_distance
 from rewardlab.errors import InvalidParameterError
-
-
-def shared_data(name: str) -> Path:
-    root = os.environ.get("REWARDLAB_SHARED_DATA")
-    base = Path(root) if root else Path(__file__).resolve().parents[1].parent / "shared" / "data"
-    path = base / name
-    if not path.is_file():
-        pytest.fail(f"shared data file {path} not found (set REWARDLAB_SHARED_DATA)")
-    return path
 
 
 def shaped(r: np.ndarray, phi: np.ndarray, gamma: float) -> np.ndarray:

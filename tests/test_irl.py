@@ -3,28 +3,22 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
 from scipy.special import logsumexp
+from shared_data import shared_data
 
 import rewardlab as rl
 from rewardlab.errors import InvalidParameterError
 from rewardlab.irl._kernel import Dynamics
 from rewardlab.irl.objective import Objective
 
-DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 GAMMAS = (0.0, 0.5, 0.9, 0.99, 1.0)
 
 
 def small_mdp_spec() -> dict:
-    path = DATA / "small_mdp_5x3.json"
-    assert path.is_file(), (
-        f"test data {path} is missing: the shared/ folder must sit beside the checkout "
-        "(../shared/data/small_mdp_5x3.json)"
-    )
-    return json.loads(path.read_text())["mdp"]
+    return json.loads(shared_data("small_mdp_5x3.json").read_text())["mdp"]
 
 
 def small_mdp(gamma: float) -> tuple[rl.mdp.TabularMDP, np.ndarray, np.ndarray, int]:

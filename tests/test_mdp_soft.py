@@ -3,14 +3,13 @@
 from __future__ import annotations
 
 import json
-import os
-from pathlib import Path
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.special import logsumexp
+from shared_data import shared_data
 
 from rewardlab.errors import InvalidParameterError
 from rewardlab.mdp import (
@@ -21,15 +20,6 @@ from rewardlab.mdp import (
     soft_value_iteration,
     value_iteration,
 )
-
-
-def shared_data(name: str) -> Path:
-    root = os.environ.get("REWARDLAB_SHARED_DATA")
-    base = Path(root) if root else Path(__file__).resolve().parents[1].parent / "shared" / "data"
-    path = base / name
-    if not path.is_file():
-        pytest.fail(f"shared data file {path} not found (set REWARDLAB_SHARED_DATA)")
-    return path
 
 
 def small_mdp() -> tuple[TabularMDP, np.ndarray, int]:
