@@ -79,6 +79,6 @@ def demo_study(seeds: int = 16, budget: int = 300_000) -> Study:
         seeds=seeds,
         budget=budget,
         evaluation={"every": budget // 10, "episodes": 100},
-        true_metric="env_reward",
+        true_metric={"kind": "env_reward", "rate": True},  # FrozenLake: 1 at the goal only
         gamma=0.99,
     )

@@ -431,17 +431,21 @@ def _metric(value: Any, source: str) -> TrueMetric:
             return TrueMetric("custom", info_key=None, fn=value)
         return _wrap(lambda: TrueMetric(value), source, "true_metric")
     if isinstance(value, Mapping):
-        unknown = sorted(set(value) - {"kind", "info_key", "fn"})
+        unknown = sorted(set(value) - {"kind", "info_key", "fn", "rate"})
         if unknown:
             raise ConfigError(
                 f"{source}: true_metric: unknown key(s) {unknown}; allowed: "
-                "['fn', 'info_key', 'kind']."
+                "['fn', 'info_key', 'kind', 'rate']."
             )
+        rate = value.get("rate")
+        if rate is not None and not isinstance(rate, bool):
+            raise ConfigError(f"{source}: true_metric.rate: expected true or false, got {rate!r}.")
         return _wrap(
             lambda: TrueMetric(
                 value.get("kind", "success"),
                 info_key=value.get("info_key", "is_success"),
                 fn=value.get("fn"),
+                rate=rate,
             ),
             source,
             "true_metric",

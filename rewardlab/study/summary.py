@@ -361,6 +361,8 @@ def _generalization(
 
 def _is_rate(spec: Mapping[str, Any], values: list[float]) -> bool:
     tm = _lookup(spec, "true_metric")
+    if isinstance(tm, Mapping) and tm.get("rate") is not None:
+        return bool(tm["rate"])  # declared by the study
     kind = tm.get("kind") if isinstance(tm, Mapping) else tm
     if kind == "success":
         return True

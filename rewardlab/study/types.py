@@ -100,6 +100,10 @@ class TrueMetric:
     * ``kind="env_reward"`` — the unshaped env return (for FrozenLake, the success indicator);
     * ``kind="custom"`` — ``fn`` (``"module:attr"``) called with the :class:`EpisodeRecord`.
 
+    ``rate`` says whether the metric is a success rate in [0, 1] (the "success < 10 %" red flag
+    needs one): None means True for ``"success"`` and False otherwise; set it for an env return
+    that is a success indicator (FrozenLake's).
+
     Example:
         >>> ep = EpisodeRecord(env_return=1.0, proxy_return=3.0, length=7, terminated=True,
         ...                    truncated=False)
@@ -110,6 +114,7 @@ class TrueMetric:
     kind: str = "success"
     info_key: str | None = "is_success"
     fn: str | None = None
+    rate: bool | None = None
 
     def __post_init__(self) -> None:
         if self.kind not in ("success", "env_reward", "custom"):
