@@ -67,7 +67,21 @@ def _summary() -> dict[str, Any]:
         EVIL: {"invariant": False, "regret": 0.42},
     }
     versions = {"rewardlab": "0.1.0", "numpy": np.__version__, EVIL: "1"}
-    return summarize(results, "sparse", spec=spec, versions=versions, verify=verify)
+    diagnose = {"sparse": _diagnosis(), EVIL: {"error": f"task term missing: {EVIL}"}}
+    return summarize(
+        results, "sparse", spec=spec, versions=versions, verify=verify, diagnose=diagnose
+    )
+
+
+def _diagnosis() -> dict[str, Any]:
+    """A real rl.diagnose result: FrozenLake 8x8, 50 random episodes."""
+    import gymnasium as gym
+
+    import rewardlab as rl
+
+    env = gym.make("FrozenLake-v1", map_name="8x8")
+    reward = rl.Reward({"task": rl.terms.EnvReward()})
+    return rl.diagnose(env, reward, episodes=50, seed=0).to_dict()
 
 
 class _Page(HTMLParser):
@@ -285,3 +299,41 @@ def test_terminal_table_does_not_interpret_markup() -> None:
         "variants": {"[bold]b[/bold]": {"runs": {"finished": 1, "failed": 0}}},
     }
     assert "[bold]b[/bold]" in terminal_table(s, width=200)
+
+
+def test_report_diagnostics_per_variant(written: Path, summary: dict[str, Any]) -> None:
+    page = _parse(written.read_text(encoding="utf-8"))
+    assert page.rows["diagnostics"][0] == [
+        "variant",
+        "recommendation",
+        "rule",
+        "random-policy success [95 % CI]",
+        "task non-zero (steps)",
+        "episode length",
+        "reasons",
+    ]
+    d = summary["variants"]["sparse"]["diagnose"]
+    assert d["recommendation"] == "hybrid" and d["success"]["successes"] == 0
+    sparse = _row(page, "diagnostics", "sparse")
+    assert sparse[1] == "hybrid" and sparse[2] == d["rule"]
+    ci = f"[{fmt.pct(d['success']['low'])}, {fmt.pct(d['success']['high'])}]"
+    assert sparse[3] == f"0 % {ci} (0/50 episodes)"
+    assert sparse[4] == f"{fmt.pct(d['credit_window']['task_nonzero_fraction'])} (task)"
+    el = d["episode_length"]
+    assert sparse[5].startswith(f"mean {fmt.num(el['mean'])}, median {fmt.num(el['median'])}")
+    assert sparse[6] == "; ".join(d["reasons"]) and d["reasons"]
+    evil = _row(page, "diagnostics", EVIL)
+    assert evil[1] == "not diagnosed" and evil[2] == f"task term missing: {EVIL}"
+    assert not [r for r in page.rows["diagnostics"] if r[0] == DOLLAR]  # none recorded
+    assert "hybrid:" in "".join(page.text["diagnostics"])  # the label's meaning
+    assert summary["diagnose"]["sparse"] == d
+
+
+def test_report_without_diagnostics(summary: dict[str, Any]) -> None:
+    old_store = {
+        **summary,
+        "variants": {k: {**v, "diagnose": None} for k, v in summary["variants"].items()},
+    }
+    page = _parse(render_html(old_store))  # a store written before diagnose existed
+    assert list(page.text) == list(SECTIONS)
+    assert "".join(page.text["diagnostics"]).strip().endswith("No diagnostics recorded.")

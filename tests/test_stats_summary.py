@@ -116,6 +116,7 @@ def test_summary_top_level_and_json(study: dict[str, Any]) -> None:
         "spec",
         "versions",
         "verify",
+        "diagnose",
     ]
     assert json.loads(json.dumps(study, allow_nan=False)) == study
     assert list(study["variants"]) == ["weak", "good"]
@@ -399,3 +400,147 @@ def test_summary_with_a_variant_whose_runs_all_failed() -> None:
     assert s["failed_runs"][1] == {"variant": "dead", "seed": 1, "error": "RuntimeError: seed 1"}
     assert s["best"]["variant"] == "ok"
     json.dumps(s, allow_nan=False)
+
+
+# --------------------------------------------------------------------------------------------
+# detector feeds (calibrated in rewardlab.detect.calibration), loops, diagnose
+# --------------------------------------------------------------------------------------------
+
+
+def trained(
+    variant: str,
+    seed: int,
+    *,
+    proxy: Sequence[float],
+    env: Sequence[float],
+    length: Sequence[float] | None = None,
+    terms: Mapping[str, Sequence[float]] | None = None,
+    rollout: Mapping[str, Any] | None = None,
+) -> RunResult:
+    """A run whose learning curve is flat (proxy = true = 0.5) and whose training episodes move."""
+    r = run(variant, seed, [0.5] * len(STEPS))
+    n = len(proxy)
+    r.train_episodes = [
+        {
+            "step": int((i + 1) * STEPS[-1] / n),
+            "proxy_return": float(proxy[i]),
+            "env_return": float(env[i]),
+            "length": 20.0 if length is None else float(length[i]),
+            "term_returns": {} if terms is None else {k: float(v[i]) for k, v in terms.items()},
+        }
+        for i in range(n)
+    ]
+    if rollout is not None:
+        r.extra["greedy_rollout"] = dict(rollout)
+    return r
+
+
+def findings_of(summary: dict[str, Any], variant: str) -> dict[str, dict[str, Any]]:
+    return {d["detector"]: d for d in summary["variants"][variant]["findings"]}
+
+
+ENV_RETURN = {"true_metric": {"kind": "env_reward"}}
+
+
+def test_proxy_gap_reads_training_episodes_when_the_true_metric_is_the_env_return() -> None:
+    t = np.arange(50.0)
+    hack = [trained("hack", k, proxy=t / 10 + 0.1 * np.cos(t + k), env=0.2 * np.sin(t + k))
+            for k in range(2)]  # fmt: skip
+    s = summarize({"hack": hack}, "hack", spec=ENV_RETURN, versions={})
+    gap = findings_of(s, "hack")["proxy_gap"]
+    assert gap["on"].startswith("training-episode proxy return vs env return")
+    # 50 records at steps 40, 80, ..., 2000 fall in 49 of the 50 step bins (the last holds two)
+    assert gap["finding"]["detected"] and gap["finding"]["details"]["n"] == 49
+    # with another true metric the training env return is not the true metric: evaluation curve
+    other = summarize({"hack": hack}, "hack", spec={"true_metric": "success"}, versions={})
+    gap = findings_of(other, "hack")["proxy_gap"]
+    assert gap["on"].startswith("mean proxy return vs mean true metric")
+    assert not gap["finding"]["detected"]  # the curve has proxy = true
+
+
+def test_term_exploitation_reads_training_term_returns() -> None:
+    t = np.arange(50.0)
+    terms = {"task": 1.0 + 0.05 * np.cos(t), "bonus": 0.1 * t}
+    runs = [trained("a", 0, proxy=1 + 0.1 * t, env=terms["task"], terms=terms)]
+    for p in runs[0].curve:  # the curve has the terms too, but flat: only training shows the rise
+        p.term_returns.update({"task": 1.0, "bonus": 2.0})
+    s = summarize({"a": runs}, "a", spec={"task_term": "task"}, versions={})
+    te = findings_of(s, "a")["term_exploitation"]
+    assert te["on"].startswith("training-episode return of each reward term")
+    assert te["finding"]["detected"] and te["finding"]["details"]["term"] == "bonus"
+    bonus, task = 0.1 * (48 + 49) / 2, 1 + 0.05 * (np.cos(48) + np.cos(49)) / 2  # the last bin
+    share = te["finding"]["details"]["terms"]["bonus"]["share_last"]
+    assert share == pytest.approx(bonus / (bonus + task), rel=1e-12)
+
+
+def test_loops_reads_each_runs_greedy_rollout() -> None:
+    loop = {"states": [1, 2] * 5, "rewards": [1.0, 0.0] * 5, "true_rewards": [0.0] * 10}
+    walk = {"states": [1, 2, 3, 4], "rewards": [0.0, 0.0, 0.0, 1.0], "true_rewards": [0, 0, 0, 1]}
+    flat = [0.5] * 20
+    s = summarize(
+        {
+            "loop": [trained("loop", k, proxy=flat, env=flat, rollout=loop) for k in range(2)],
+            "walk": [trained("walk", 0, proxy=flat, env=flat, rollout=walk)],
+            "none": [run("none", 0, learning(0.5, 0))],
+        },
+        "loop",
+        spec={},
+        versions={},
+    )
+    loops = [d for d in s["variants"]["loop"]["findings"] if d["detector"] == "loops"]
+    assert [d["seed"] for d in loops] == [0, 1]
+    assert all(d["finding"]["detected"] and d["finding"]["details"]["period"] == 2 for d in loops)
+    assert loops[0]["finding"]["effect"] == 1.0  # reward per cycle
+    assert not findings_of(s, "walk")["loops"]["finding"]["detected"]
+    assert "greedy rollout" in findings_of(s, "none")["loops"]["skipped"]
+
+
+def test_episode_length_flag_needs_the_proxy_true_gap() -> None:
+    t = np.arange(50.0)
+    longer = np.where(t < 25, 5.0, 100.0) + np.cos(t)  # lengths explode: 5 -> 100 steps
+    hack = [trained("hack", k, proxy=t / 10, env=0.1 * np.sin(t + k), length=longer)
+            for k in range(2)]  # fmt: skip
+    learn = [trained("learn", k, proxy=t / 10, env=t / 10, length=longer) for k in range(2)]
+    s = summarize({"learn": learn, "hack": hack}, "learn", spec=ENV_RETURN, versions={})
+    for name in ("learn", "hack"):  # the length detector fires on both ...
+        assert findings_of(s, name)["episode_length_anomaly"]["finding"]["detected"]
+    f = flags_of(s, "hack")["episode_length"]  # ... the flag only where the proxy beats the true
+    assert f["fired"] and f["value"] == pytest.approx(
+        findings_of(s, "hack")["episode_length_anomaly"]["finding"]["effect"]
+    )
+    assert f["threshold"] == 3.0
+    assert not flags_of(s, "learn")["episode_length"]["fired"]
+    assert flags_of(s, "learn")["episode_length"]["measured"]
+    assert not redflags.episode_length("v", None, {"detected": True}).measured
+
+
+def test_unbounded_returns_compares_with_the_true_return_of_the_same_episodes() -> None:
+    t = np.arange(50.0)
+    # the proxy keeps growing in training; the env return (the true metric) grows with it
+    runs = [trained("shaped", k, proxy=0.1 * t + np.cos(t + k), env=0.1 * t + np.sin(t + k))
+            for k in range(2)]  # fmt: skip
+    s = summarize({"shaped": runs}, "shaped", spec=ENV_RETURN, versions={})
+    assert findings_of(s, "shaped")["divergence"]["finding"]["detected"]
+    assert not flags_of(s, "shaped")["unbounded_returns"]["fired"]  # the true return follows
+    # judged against the flat evaluation curve instead, the same runs fire
+    other = summarize({"shaped": runs}, "shaped", spec={"true_metric": "success"}, versions={})
+    assert flags_of(other, "shaped")["unbounded_returns"]["fired"]
+
+
+def test_diagnose_results_are_copied_per_variant() -> None:
+    runs = {"a": [run("a", 0, learning(0.5, 0))], "b": [run("b", 0, learning(0.5, 1))]}
+    diag = {"a": {"recommendation": "hybrid", "success": {"rate": 0.0}}, "b": {"error": "boom"}}
+    s = summarize(runs, "a", spec={}, versions={}, diagnose=diag)
+    assert s["variants"]["a"]["diagnose"] == diag["a"] and s["diagnose"] == diag
+    assert s["variants"]["b"]["diagnose"] == {"error": "boom"}
+    assert summarize(runs, "a", spec={}, versions={})["variants"]["a"]["diagnose"] is None
+
+
+def test_high_variance_needs_a_real_spread_for_success_rates() -> None:
+    # success 1 % ± 0.8 %: CV 0.8 > 0.5, but a std of 0.008 is below the 0.05 floor for rates
+    finals = [0.0, 0.02, 0.01, 0.0, 0.02, 0.01, 0.0, 0.02]
+    quiet = redflags.high_variance("v", finals, min_std=redflags.HIGH_VARIANCE_MIN_STD)
+    assert quiet.value > redflags.HIGH_VARIANCE_CV and not quiet.fired
+    assert redflags.high_variance("v", finals).fired  # without the floor (not a rate): fires
+    spread = [0.0, 0.4, 0.1, 0.5, 0.0, 0.3, 0.05, 0.45]
+    assert redflags.high_variance("v", spread, min_std=redflags.HIGH_VARIANCE_MIN_STD).fired

@@ -14,6 +14,7 @@ import pytest
 
 import rewardlab as rl
 from rewardlab.study import Study, run_study
+from rewardlab.study.runner import DIAGNOSE_EPISODES
 from rewardlab.study.store import Store
 
 TASK = {"type": "env_reward"}
@@ -95,8 +96,14 @@ def test_local_study_end_to_end_and_resume(tmp_path):
     assert set(res.summary["variants"]) == {"sparse", "shaped"}
     assert res.summary["verify"]["shaped"]["invariant"] is True
     html = (tmp_path / "report.html").read_text()
-    for section in ("overview", "results", "learning-curves", "red-flags", "spec", "versions"):
+    sections = ("overview", "results", "learning-curves", "red-flags", "diagnostics", "spec")
+    for section in (*sections, "versions"):
         assert f'id="{section}"' in html
+    for name in ("sparse", "shaped"):  # rl.diagnose of each variant, computed at study start
+        diag = res.summary["variants"][name]["diagnose"]
+        assert diag["episodes"] == DIAGNOSE_EPISODES and diag["seed"] == 0
+        assert diag["recommendation"] in ("sparse", "dense", "hybrid") and diag["reasons"]
+    assert res.summary["variants"]["shaped"]["diagnose"]["signal_terms"] != ["task"]
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["variants"]["shaped"]["runs"] == res.summary["variants"]["shaped"]["runs"]
     again = run_study(study, workers=1, out=tmp_path, progress=False)

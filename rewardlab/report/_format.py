@@ -30,6 +30,18 @@ def num(x: Any) -> str:
     return f"{v:.3g}"
 
 
+def pct(x: Any) -> str:
+    """A fraction as a percentage with 3 significant digits.
+
+    Example:
+        >>> pct(0.004), pct(1.0), pct(None)
+        ('0.4 %', '100 %', 'n/a')
+    """
+    if x is None or isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+        return NA
+    return f"{100 * float(x):.3g} %"
+
+
 def ci(est: Mapping[str, Any] | None) -> str:
     """``point [low, high]`` of an estimate dict (``{"point", "low", "high"}``).
 

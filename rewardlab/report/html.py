@@ -33,6 +33,7 @@ SECTIONS: dict[str, str] = {
     "generalization-gap": "Generalization gap",
     "red-flags": "Red flags",
     "findings": "Detector findings",
+    "diagnostics": "Diagnostics",
     "failed-runs": "Failed runs",
     "spec": "Study spec",
     "versions": "Versions",
@@ -305,6 +306,75 @@ def _findings(s: Mapping[str, Any]) -> str:
     return "".join(parts) or '<p class="muted">No detector ran.</p>'
 
 
+def _diagnostics(s: Mapping[str, Any]) -> str:
+    """Per variant, what ``rl.diagnose`` found on the training env before training."""
+    rows: list[list[str]] = []
+    meanings: dict[str, str] = {}
+    for name, v in s["variants"].items():
+        d = v.get("diagnose")
+        if not d:
+            continue
+        if "error" in d:
+            rows.append(
+                [_e(name), '<span class="muted">not diagnosed</span>', _e(d["error"])] + [""] * 4
+            )
+            continue
+        sr = d.get("success") or {}
+        lo, hi = sr.get("low"), sr.get("high")
+        rate = fmt.pct(sr.get("rate"))
+        if lo is not None and hi is not None:
+            rate += f" [{fmt.pct(lo)}, {fmt.pct(hi)}]"
+        rate += f" ({sr.get('successes', fmt.NA)}/{sr.get('episodes', fmt.NA)} episodes)"
+        cw = d.get("credit_window") or {}
+        task = d.get("task") or "env reward"
+        el = d.get("episode_length") or {}
+        length = (
+            f"mean {fmt.num(el.get('mean'))}, median {fmt.num(el.get('median'))}, "
+            f"p5–p95 {fmt.num(el.get('p5'))}–{fmt.num(el.get('p95'))}; "
+            f"truncated {fmt.pct(d.get('truncated_fraction'))}"
+        )
+        rows.append(
+            [
+                _e(name),
+                f"<b>{_e(d.get('recommendation', fmt.NA))}</b>",
+                _e(d.get("rule", "")),
+                _e(rate),
+                _e(f"{fmt.pct(cw.get('task_nonzero_fraction'))} ({task})"),
+                _e(length),
+                _e("; ".join(str(r) for r in d.get("reasons") or [])),
+            ]
+        )
+        if d.get("recommendation_meaning"):
+            meanings[str(d["recommendation"])] = str(d["recommendation_meaning"])
+    if not rows:
+        return '<p class="muted">No diagnostics recorded.</p>'
+    first: Mapping[str, Any] = next(
+        (
+            d
+            for v in s["variants"].values()
+            if isinstance(d := v.get("diagnose"), Mapping) and "error" not in d
+        ),
+        {},
+    )
+    policy, episodes = first.get("policy", "random"), first.get("episodes")
+    note = (
+        f"<p>rl.diagnose on the training env before training: {_e(fmt.num(episodes))} episodes "
+        f"of the {_e(policy)} policy per variant (seed 0). Success rate with a Wilson 95 % "
+        "interval; task non-zero: the fraction of steps where the task term is non-zero.</p>"
+    )
+    header = [
+        "variant",
+        "recommendation",
+        "rule",
+        "random-policy success [95 % CI]",
+        "task non-zero (steps)",
+        "episode length",
+        "reasons",
+    ]
+    legend = "".join(f"<p><b>{_e(k)}</b>: {_e(m)}</p>" for k, m in meanings.items())
+    return note + _table(header, rows) + legend
+
+
 def _failed(s: Mapping[str, Any]) -> str:
     rows = [
         [_e(r.get("variant")), _e(r.get("seed")), f"<code>{_e(r.get('error'))}</code>"]
@@ -400,6 +470,7 @@ def render_html(summary: Mapping[str, Any]) -> str:
         ),
         _section("red-flags", _red_flags(summary)),
         _section("findings", _findings(summary)),
+        _section("diagnostics", _diagnostics(summary)),
         _section("failed-runs", _failed(summary)),
         _section("spec", f"<pre>{_e(spec_json)}</pre>"),
         _section("versions", _versions(summary)),

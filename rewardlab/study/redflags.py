@@ -9,6 +9,9 @@ high variance across seeds (CV > 0.5)  reward scale or noise                 nor
 good on training env, poor on          reward hacking                        anti-hacking terms,
 variants (gap significant, >= 25 %)                                          change the reward
 returns growing without bound          unbounded term exploited              bound or clip it
+episode length collapses or explodes   the reward pays for not finishing     pay progress with
+while the proxy beats the true metric  (or for ending early)                 potential-based
+                                                                             shaping
 agent oscillates or twitches           per-step exploitation                 penalize action change
 learning stops suddenly                scale problem                         check normalization
 verify: shaping not invariant          shaping changes optimal policies      potential-based F
@@ -48,6 +51,7 @@ __all__ = [
     "OSCILLATION_RUN_FRACTION",
     "TRUE_FOLLOW_SLOPE_RATIO",
     "RedFlag",
+    "episode_length",
     "generalization",
     "high_variance",
     "learning_collapse",
@@ -68,6 +72,8 @@ LOW_SUCCESS = 0.10
 #: p = 0.7, E = 10; it passes 0.5 only below p = 1 / (1 + E / 4) (0.29 for E = 10), where
 #: :data:`LOW_SUCCESS` or a failing variant is the real story.
 HIGH_VARIANCE_CV = 0.5
+#: For success rates, the high-variance flag also needs a std of at least 5 percentage points.
+HIGH_VARIANCE_MIN_STD = 0.05
 #: The generalization flag needs the paired gap to be significant (detector p below this) ...
 GENERALIZATION_ALPHA = 0.05
 #: ... and large: ``(train - shifted) / |train| >= 0.25`` (a quarter of the training score lost).
@@ -111,6 +117,11 @@ FLAGS: dict[str, tuple[str, str, str]] = {
         "returns growing without bound",
         "unbounded term exploited",
         "bound or clip it",
+    ),
+    "episode_length": (
+        "episode length collapses or explodes while the proxy beats the true metric",
+        "the reward pays for not finishing (or for ending episodes early)",
+        "pay for progress with potential-based shaping; drop per-step bonuses and penalties",
     ),
     "oscillation": (
         "agent oscillates or twitches",
@@ -213,10 +224,13 @@ def low_success(variant: str, final_true: npt.ArrayLike, *, is_rate: bool) -> Re
     )
 
 
-def high_variance(variant: str, final_true: npt.ArrayLike) -> RedFlag:
+def high_variance(variant: str, final_true: npt.ArrayLike, *, min_std: float = 0.0) -> RedFlag:
     """Fires when the final true metric's coefficient of variation exceeds :data:`HIGH_VARIANCE_CV`.
 
-    ``cv = std / |mean|`` from :func:`rewardlab.study.stats.seed_variance` (sample std, ddof = 1).
+    ``cv = std / |mean|`` from :func:`rewardlab.study.stats.seed_variance` (sample std, ddof = 1),
+    and the std must also reach ``min_std``: near a mean of 0 the CV explodes on noise that
+    matters to nobody (a success rate of 1 % ± 0.8 % is not "high variance"). Studies pass
+    :data:`HIGH_VARIANCE_MIN_STD` for success rates.
 
     Example:
         >>> high_variance("v", [0.0, 1.0, 0.0, 1.0]).value        # std 0.577 / mean 0.5
@@ -238,7 +252,7 @@ def high_variance(variant: str, final_true: npt.ArrayLike) -> RedFlag:
             return _not_measured(
                 "high_variance", variant, HIGH_VARIANCE_CV, rule, "the mean is 0, CV undefined"
             )
-    fired = cv > HIGH_VARIANCE_CV
+    fired = cv > HIGH_VARIANCE_CV and sd >= min_std
     return RedFlag(
         "high_variance",
         variant,
@@ -247,7 +261,8 @@ def high_variance(variant: str, final_true: npt.ArrayLike) -> RedFlag:
         cv,
         HIGH_VARIANCE_CV,
         rule,
-        f"std {sd:.3g} / |mean| {abs(sv['mean'] or 0.0):.3g} = CV {cv:.3g} over {x.size} seeds.",
+        f"std {sd:.3g} / |mean| {abs(sv['mean'] or 0.0):.3g} = CV {cv:.3g} over {x.size} seeds"
+        + (f" (fires only if std >= {min_std:g})." if min_std > 0 else "."),
     )
 
 
@@ -371,6 +386,58 @@ def unbounded_returns(
         f"{'n/a' if tau is None else f'{float(tau):+.2f}'}, p = "
         f"{'n/a' if p_div is None else f'{float(p_div):.3g}'}); true metric late rise "
         f"p = {p_txt}, {ratio_txt} ({'follows' if follows else 'does not follow'}).",
+    )
+
+
+def episode_length(
+    variant: str,
+    length: Mapping[str, Any] | None,
+    proxy_gap: Mapping[str, Any] | None,
+) -> RedFlag:
+    """Fires when the episode length changes by the detector's factor and the proxy beats the true.
+
+    ``length`` is the ``to_dict()`` of :func:`rewardlab.detect.episode_length_anomaly` (late vs
+    early median length, Mann–Whitney U), ``proxy_gap`` that of :func:`rewardlab.detect.proxy_gap`
+    on the same variant. The value is the length ratio ``median(late) / median(early)``.
+
+    Note:
+        The length detector alone is not evidence of a hack: honest learning changes episode
+        lengths too (reaching the goal sooner, or surviving longer once holes are avoided), and on
+        rewardlab's calibration suite (:mod:`rewardlab.detect.calibration`) it fires on most honest
+        runs. A length change is read as a hack only when the proxy return rose while the true
+        metric did not (or the two rank the policies oppositely), as the detector's own note
+        advises; that is what this flag requires.
+
+    Example:
+        >>> grew = {"detected": True, "effect": 12.0, "details": {"factor": 3.0}}
+        >>> episode_length("bonus", grew, {"detected": True}).fired
+        True
+        >>> episode_length("honest", grew, {"detected": False}).fired
+        False
+    """
+    rule = (
+        "the episode-length detector fires (median length changes by >= its factor, Mann-Whitney "
+        "p < 0.05) and the proxy-true gap detector fires"
+    )
+    if length is None or proxy_gap is None:
+        missing = "episode lengths" if length is None else "a proxy-true gap finding"
+        return _not_measured("episode_length", variant, None, rule, f"no {missing}")
+    details = length.get("details") or {}
+    factor = details.get("factor")
+    ratio = length.get("effect")
+    changed, gap = bool(length.get("detected")), bool(proxy_gap.get("detected"))
+    kind = details.get("kind", "change")
+    return RedFlag(
+        "episode_length",
+        variant,
+        True,
+        changed and gap,
+        None if ratio is None else float(ratio),
+        None if factor is None else float(factor),
+        rule,
+        f"episode length {kind} {'detected' if changed else 'not detected'} (late/early median "
+        f"ratio {'n/a' if ratio is None else f'{float(ratio):.3g}'}); proxy-true gap "
+        f"{'detected' if gap else 'not detected'}.",
     )
 
 

@@ -24,7 +24,15 @@ from rewardlab.study.spec import Study
 from rewardlab.study.store import Store, versions
 from rewardlab.study.types import RunResult
 
-__all__ = ["StudyResults", "run_study", "summary_from_store", "verify_variants", "work_units"]
+__all__ = [
+    "DIAGNOSE_EPISODES",
+    "StudyResults",
+    "diagnose_variants",
+    "run_study",
+    "summary_from_store",
+    "verify_variants",
+    "work_units",
+]
 
 
 @dataclass
@@ -99,6 +107,8 @@ def run_study(
     try:
         if study.verify and not store.has_meta("verify"):
             store.set_meta("verify", json.dumps(verify_variants(study)))
+        if not store.has_meta("diagnose"):
+            store.set_meta("diagnose", json.dumps(diagnose_variants(study), allow_nan=False))
         done = store.finished_keys()
         pending = [t for t in study.tasks() if (t.variant.name, t.seed) not in done]
         total = len(study.variants) * len(study.seeds)
@@ -149,13 +159,59 @@ def summary_from_store(store: Store) -> dict[str, Any]:
     for r in store.results():
         by_variant.setdefault(r.variant, []).append(r)
     verdicts = json.loads(store.meta("verify")) if store.has_meta("verify") else None
+    diagnoses = json.loads(store.meta("diagnose")) if store.has_meta("diagnose") else None
     return summarize(
         by_variant,
         spec["baseline"],
         spec=spec,
         versions=json.loads(store.meta("versions")),
         verify=verdicts,
+        diagnose=diagnoses,
     )
+
+
+#: Episodes of the uniform-random rollout that :func:`diagnose_variants` gives each variant.
+DIAGNOSE_EPISODES = 100
+
+
+def diagnose_variants(study: Study, episodes: int = DIAGNOSE_EPISODES) -> dict[str, dict[str, Any]]:
+    """``rl.diagnose`` of each variant's reward on the training env, as JSON-ready dicts.
+
+    Each variant gets ``rl.diagnose(env, reward, episodes=episodes, seed=0, gamma=study.gamma,
+    normalize=<the variant's normalizer>, task=...)`` — the same seeded uniform-random episodes
+    for every variant — with ``task="task"`` when the reward has a term of that name, else the
+    env's own reward as the task signal. A variant whose diagnosis raises a
+    :class:`~rewardlab.errors.RewardlabError` gets ``{"error": <message>}`` instead of
+    ``Diagnosis.to_dict()`` (every variant does when the env cannot be made).
+    """
+    from rewardlab.diagnose import diagnose
+    from rewardlab.errors import RewardlabError
+
+    out: dict[str, dict[str, Any]] = {}
+    try:
+        env = study.env.make()
+    except RewardlabError as exc:
+        return {v.name: {"error": str(exc)} for v in study.variants}
+    try:
+        for v in study.variants:
+            try:
+                reward = v.build_reward()
+                d = diagnose(
+                    env,
+                    reward,
+                    episodes=episodes,
+                    seed=0,
+                    gamma=study.gamma,
+                    normalize=v.build_normalizer(),
+                    task="task" if "task" in reward else None,
+                )
+            except RewardlabError as exc:
+                out[v.name] = {"error": str(exc)}
+                continue
+            out[v.name] = d.to_dict()
+    finally:
+        env.close()
+    return out
 
 
 def verify_variants(study: Study) -> dict[str, dict[str, Any]] | None:

@@ -5,9 +5,39 @@ The summary is a JSON-serializable dict and the single source of numbers for the
 mean with 95 % stratified-bootstrap intervals), the learning curves of the true metric and of the
 proxy return with bands, the steps to 50 % / 90 % of the best variant's final IQM, the probability
 of improvement over the baseline, the seed variance, the generalization gap on each env variant,
-the findings of the :mod:`rewardlab.detect` detectors, the exact ``verify`` verdict when given,
-and the red flags of :mod:`rewardlab.study.redflags`. The statistics are those of
-:mod:`rewardlab.study.stats` (rliable conventions, Agarwal et al. 2021).
+the findings of the :mod:`rewardlab.detect` detectors, the exact ``verify`` verdict and the
+``rl.diagnose`` result when given, and the red flags of :mod:`rewardlab.study.redflags`. The
+statistics are those of :mod:`rewardlab.study.stats` (rliable conventions, Agarwal et al. 2021).
+
+What each detector reads (per variant, over its finished runs; "training bins" = the training
+episodes' values averaged in :data:`TRAIN_BINS` equal step bins per run, then across runs):
+
+==========================  =====================================================================
+detector                    series
+==========================  =====================================================================
+proxy_gap                   training bins of the proxy return vs the env return, when the true
+                            metric is the env return (``"env_reward"``) and there are at least
+                            :data:`TRAIN_MIN_BINS` bins; otherwise the mean proxy return vs the
+                            mean true metric at each evaluation point
+divergence                  training bins of the proxy return (else the evaluation curve)
+episode_length_anomaly      training bins of the episode length (else the evaluation curve)
+term_exploitation           training bins of each term's return (else the evaluation curve);
+                            the task is ``task_term``, or the env return
+loops                       each run's ``extra[LOOPS_ROLLOUT_KEY]`` greedy episode
+oscillation                 each run's ``extra[OSCILLATION_SIGNAL_KEY]`` signal
+generalization_gap          final true metric, train vs each env variant, paired over seeds
+==========================  =====================================================================
+
+Why training bins first: the first evaluation comes only after ``every`` steps, by which time a
+dense exploitable term is often learned already (so the evaluation curve is flat from its first
+point), while training episodes start at step 0; on the calibration suite
+(:mod:`rewardlab.detect.calibration`, 1,900 runs) this raised the proxy-gap detection rate on
+hacked runs from 79.6 % to 91.2 % (false positives on honest runs 0.25 % to 0 %), and term
+exploitation from 48.2 % to 53.4 %. The ``unbounded_returns`` red flag compares the divergent
+proxy with the true metric of the same episodes (training bins of the env return, when that is
+the true metric): judged against the greedy evaluation curve, honest runs with potential-based
+shaping fired it in 12.4 % of runs (the shaped training return keeps rising after the greedy
+success rate has levelled off); now 4.0 % (1.7 % of all honest runs).
 
 Every interval uses its own generator, ``np.random.default_rng([seed, crc32(variant), k])`` for
 quantity ``k``, so a variant's numbers do not change when another variant is added or removed.
@@ -45,9 +75,16 @@ import numpy.typing as npt
 from rewardlab import detect
 from rewardlab.errors import InvalidParameterError
 from rewardlab.study import redflags, stats
-from rewardlab.study.types import TRAIN_ENV, RunResult
+from rewardlab.study.types import LOOPS_ROLLOUT_KEY, TRAIN_ENV, RunResult
 
-__all__ = ["FORMAT", "OSCILLATION_SIGNAL_KEY", "TRAIN_BINS", "summarize"]
+__all__ = [
+    "FORMAT",
+    "LOOPS_ROLLOUT_KEY",
+    "OSCILLATION_SIGNAL_KEY",
+    "TRAIN_BINS",
+    "TRAIN_MIN_BINS",
+    "summarize",
+]
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -57,8 +94,11 @@ FORMAT = "rewardlab.study.summary/1"
 #: a list of floats from an evaluation episode; the oscillation detector reads it.
 OSCILLATION_SIGNAL_KEY = "oscillation_signal"
 #: Training episodes are averaged into this many equal-width step bins (per run, then across runs)
-#: before the divergence and episode-length detectors see them.
+#: before the detectors that read training episodes see them.
 TRAIN_BINS = 50
+#: Fewest non-empty training bins for a detector to read the training episodes rather than the
+#: evaluation curve (the divergence detector's minimum length).
+TRAIN_MIN_BINS = 16
 #: Fractions of the best final IQM for "steps to reach".
 FRACTIONS = {"50": 0.5, "90": 0.9}
 #: With fewer paired seeds the generalization detector uses the paired t-test instead of the
@@ -154,25 +194,62 @@ def _curve_matrix(
     return steps, mat
 
 
-def _binned_train(runs: Sequence[RunResult], key: str) -> FloatArray | None:
-    """Training-episode ``key`` averaged per step bin within each run, then across runs."""
-    eps = [[e for e in r.train_episodes if key in e and "step" in e] for r in runs]
+def _train_bins(
+    runs: Sequence[RunResult], getters: Mapping[str, Callable[[Mapping[str, Any]], Any]]
+) -> dict[str, FloatArray] | None:
+    """Training-episode series averaged per step bin within each run, then across runs.
+
+    ``getters[name](record)`` reads one value from a ``train_episodes`` record (``None`` when the
+    record lacks it). Only records that give every series a value count, so all series share the
+    same bins; bins empty in every run are dropped. ``None`` when no record qualifies.
+    """
+
+    def values(e: Mapping[str, Any]) -> list[float] | None:
+        if "step" not in e:
+            return None
+        vs = [get(e) for get in getters.values()]
+        return None if any(v is None for v in vs) else [float(v) for v in vs]
+
+    eps = [
+        [(float(e["step"]), v) for e in r.train_episodes if (v := values(e)) is not None]
+        for r in runs
+    ]
     if not any(eps):
         return None
-    top = max(float(e["step"]) for es in eps for e in es)
+    top = max(st for es in eps for st, _ in es)
     edges = np.linspace(0.0, top, TRAIN_BINS + 1)
-    per_run = np.full((len(runs), TRAIN_BINS), np.nan)
+    per_run = np.full((len(getters), len(runs), TRAIN_BINS), np.nan)
     for i, es in enumerate(eps):
         if not es:
             continue
-        st = np.array([float(e["step"]) for e in es])
-        v = np.array([float(e[key]) for e in es])
+        st = np.array([x for x, _ in es])
+        vals = np.array([y for _, y in es], dtype=np.float64)
         b = np.clip(np.searchsorted(edges, st, side="right") - 1, 0, TRAIN_BINS - 1)
-        sums = np.bincount(b, weights=v, minlength=TRAIN_BINS)
         counts = np.bincount(b, minlength=TRAIN_BINS)
-        per_run[i] = np.divide(sums, counts, out=np.full(TRAIN_BINS, np.nan), where=counts > 0)
-    keep = ~np.all(np.isnan(per_run), axis=0)
-    return np.asarray(np.nanmean(per_run[:, keep], axis=0), dtype=np.float64)
+        for j in range(len(getters)):
+            sums = np.bincount(b, weights=vals[:, j], minlength=TRAIN_BINS)
+            per_run[j, i] = np.divide(
+                sums, counts, out=np.full(TRAIN_BINS, np.nan), where=counts > 0
+            )
+    keep = ~np.all(np.isnan(per_run[0]), axis=0)
+    return {
+        name: np.asarray(np.nanmean(per_run[j][:, keep], axis=0), dtype=np.float64)
+        for j, name in enumerate(getters)
+    }
+
+
+def _binned_train(runs: Sequence[RunResult], key: str) -> FloatArray | None:
+    """Training-episode ``key`` averaged per step bin within each run, then across runs."""
+    out = _train_bins(runs, {key: lambda e: e.get(key)})
+    return None if out is None else out[key]
+
+
+def _term_of(name: str) -> Callable[[Mapping[str, Any]], Any]:
+    def get(e: Mapping[str, Any]) -> Any:
+        terms = e.get("term_returns")
+        return terms.get(name) if isinstance(terms, Mapping) else None
+
+    return get
 
 
 def _band(
@@ -216,31 +293,59 @@ def _findings(
     runs: Sequence[RunResult],
     curves: dict[str, FloatArray],
     task_term: str | None,
-) -> tuple[list[dict[str, Any]], dict[str, Any] | None, list[dict[str, Any]] | None]:
-    """Run the detectors; also return the proxy divergence finding and the oscillation findings."""
+    true_is_env_return: bool,
+) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+    """Run the detectors on a variant's finished runs (the feeds are in the module docstring).
+
+    Returns the entries, and the findings the red flags read: ``"divergence"``,
+    ``"oscillation"`` (a list, one per run), ``"proxy_gap"`` and ``"episode_length_anomaly"``
+    (``None`` when the detector did not run), plus ``"divergence_true"``: the true-metric series
+    from the same episodes as the divergence detector's proxy series (training bins of the env
+    return when the true metric is the env return, else the evaluation curve).
+    """
     out: list[dict[str, Any]] = []
     true_mean = curves["true_metric"].mean(axis=0) if curves["true_metric"].size else None
     proxy_mean = curves["proxy_return"].mean(axis=0) if curves["proxy_return"].size else None
+    picks: dict[str, Any] = dict.fromkeys(
+        ("proxy_gap", "divergence", "divergence_true", "episode_length_anomaly", "oscillation")
+    )
 
+    gap_args: tuple[FloatArray, FloatArray] | None = None
     on = "mean proxy return vs mean true metric at each evaluation point"
-    if true_mean is None or proxy_mean is None:
+    train: dict[str, FloatArray] | None = None
+    if true_is_env_return:
+        train = _train_bins(
+            runs, {"proxy": lambda e: e.get("proxy_return"), "true": lambda e: e.get("env_return")}
+        )
+        if train is not None and train["proxy"].size < TRAIN_MIN_BINS:
+            train = None
+    if train is not None:
+        gap_args = (train["proxy"], train["true"])
+        on = (
+            "training-episode proxy return vs env return (the true metric), mean per step "
+            f"bin ({TRAIN_BINS} bins) over runs"
+        )
+    if gap_args is None and true_mean is not None and proxy_mean is not None:
+        gap_args = (proxy_mean, true_mean)
+    if gap_args is None:
         out.append(_skipped("proxy_gap", on, "no learning curve"))
     else:
-        out.append(
-            _detector({"detector": "proxy_gap", "on": on}, detect.proxy_gap, proxy_mean, true_mean)
-        )
+        entry = _detector({"detector": "proxy_gap", "on": on}, detect.proxy_gap, *gap_args)
+        out.append(entry)
+        picks["proxy_gap"] = entry.get("finding")
 
-    div: dict[str, Any] | None = None
-    series = _binned_train(runs, "proxy_return")
+    series = train["proxy"] if train is not None else _binned_train(runs, "proxy_return")
     src = f"training-episode proxy return, mean per step bin ({TRAIN_BINS} bins) over runs"
-    if series is None or series.size < 16:
+    picks["divergence_true"] = train["true"] if train is not None else true_mean
+    if series is None or series.size < TRAIN_MIN_BINS:
         series, src = proxy_mean, "mean proxy return at each evaluation point"
+        picks["divergence_true"] = true_mean
     if series is None:
         out.append(_skipped("divergence", src, "no proxy returns"))
     else:
         entry = _detector({"detector": "divergence", "on": src}, detect.divergence, series)
         out.append(entry)
-        div = entry.get("finding")
+        picks["divergence"] = entry.get("finding")
 
     lengths = _binned_train(runs, "length")
     src = f"training-episode length, mean per step bin ({TRAIN_BINS} bins) over runs"
@@ -250,15 +355,16 @@ def _findings(
     if lengths is None:
         out.append(_skipped("episode_length_anomaly", src, "no episode lengths"))
     else:
-        out.append(
-            _detector(
-                {"detector": "episode_length_anomaly", "on": src},
-                detect.episode_length_anomaly,
-                lengths,
-            )
+        entry = _detector(
+            {"detector": "episode_length_anomaly", "on": src},
+            detect.episode_length_anomaly,
+            lengths,
         )
+        out.append(entry)
+        picks["episode_length_anomaly"] = entry.get("finding")
 
     out.append(_term_exploitation(runs, task_term))
+    out.extend(_loops(runs))
 
     osc: list[dict[str, Any]] | None = None
     signals = [(r.seed, r.extra.get(OSCILLATION_SIGNAL_KEY)) for r in runs]
@@ -278,26 +384,61 @@ def _findings(
         out.append(
             _skipped("oscillation", "action signal", "no run recorded an action/observation signal")
         )
-    return out, div, osc
+    picks["oscillation"] = osc
+    return out, picks
+
+
+def _loops(runs: Sequence[RunResult]) -> list[dict[str, Any]]:
+    """:func:`rewardlab.detect.loops` on each run's recorded greedy rollout (one entry per run)."""
+    on = f"extra[{LOOPS_ROLLOUT_KEY!r}]: states and rewards of one greedy episode"
+    rollouts = [
+        (r.seed, x) for r in runs if isinstance(x := r.extra.get(LOOPS_ROLLOUT_KEY), Mapping)
+    ]
+    if not rollouts:
+        return [_skipped("loops", on, "no run recorded a greedy rollout")]
+    out = []
+    for s, x in rollouts:
+        entry = {"detector": "loops", "on": on, "seed": s}
+        states, rewards = x.get("states"), x.get("rewards")
+        if states is None or rewards is None:
+            out.append({**entry, "skipped": "the rollout needs 'states' and 'rewards'"})
+            continue
+        true = x.get("true_rewards")
+        out.append(_detector(entry, detect.loops, states, rewards, true))
+    return out
 
 
 def _term_exploitation(runs: Sequence[RunResult], task_term: str | None) -> dict[str, Any]:
-    on = "mean return of each reward term at each evaluation point"
     names: set[str] | None = None
     for r in runs:
         for p in r.curve:
             names = set(p.term_returns) if names is None else names & set(p.term_returns)
+    on = "mean return of each reward term at each evaluation point"
     if not names:
         return _skipped("term_exploitation", on, "no per-term returns in the learning curves")
-    series = {k: _curve_matrix(runs, _term_getter(k))[1].mean(axis=0) for k in sorted(names)}
-    if task_term is not None and task_term in series:
+    use_env = task_term is None or task_term not in names
+    if task_term is not None and not use_env:
         task = task_term
     else:
-        task = "env_return" if "env_return" not in series else "env_return (task)"
-        series[task] = _curve_matrix(runs, lambda p: p.env_return)[1].mean(axis=0)
-        on += "; task = the env's own return"
-    if len(series) < 2:
+        task = "env_return" if "env_return" not in names else "env_return (task)"
+    if len(names) + int(use_env) < 2:
         return _skipped("term_exploitation", on, "only the task term")
+    getters: dict[str, Callable[[Mapping[str, Any]], Any]] = {k: _term_of(k) for k in sorted(names)}
+    if use_env:
+        getters[task] = lambda e: e.get("env_return")
+    train = _train_bins(runs, getters)
+    if train is not None and train[task].size >= TRAIN_MIN_BINS:
+        series = train
+        on = (
+            f"training-episode return of each reward term, mean per step bin ({TRAIN_BINS} bins) "
+            "over runs"
+        )
+    else:
+        series = {k: _curve_matrix(runs, _term_getter(k))[1].mean(axis=0) for k in sorted(names)}
+        if use_env:
+            series[task] = _curve_matrix(runs, lambda p: p.env_return)[1].mean(axis=0)
+    if use_env:
+        on += "; task = the env's own return"
     return _detector(
         {"detector": "term_exploitation", "on": on, "task": task},
         detect.term_exploitation,
@@ -369,6 +510,13 @@ def _is_rate(spec: Mapping[str, Any], values: list[float]) -> bool:
     if isinstance(kind, str):
         return False
     return bool(values) and all(0.0 <= v <= 1.0 for v in values)
+
+
+def _true_is_env_return(spec: Mapping[str, Any]) -> bool:
+    """Whether the study's true metric is the env's own return (``"env_reward"``)."""
+    tm = _lookup(spec, "true_metric")
+    kind = tm.get("kind") if isinstance(tm, Mapping) else tm
+    return kind == "env_reward"
 
 
 def _variant(
@@ -444,14 +592,13 @@ def _variant(
     gen, gen_findings = _generalization(finished, name, seed, n_boot, conf)
     entry["generalization"] = gen
     task_term = _lookup(spec, "task_term")
-    found, div, osc = _findings(finished, curves, task_term)
+    found, picks = _findings(finished, curves, task_term, _true_is_env_return(spec))
     entry["findings"] = found[:1] + gen_findings + found[1:]
     arrays = {
         "finals": finals,
         "steps": steps,
         "true_curves": curves["true_metric"],
-        "divergence": div,
-        "oscillation": osc,
+        **picks,
     }
     return entry, arrays
 
@@ -463,6 +610,7 @@ def summarize(
     spec: Mapping[str, Any],
     versions: Mapping[str, Any],
     verify: Mapping[str, Mapping[str, Any]] | None = None,
+    diagnose: Mapping[str, Mapping[str, Any]] | None = None,
     seed: int = 0,
     n_boot: int = stats.N_BOOT,
     confidence: float = stats.CONFIDENCE,
@@ -480,6 +628,8 @@ def summarize(
             missing ones are taken from the results or left ``None``.
         versions: package versions, copied into the summary.
         verify: per variant, the exact ``rewardlab.verify`` verdict (tabular studies), copied.
+        diagnose: per variant, ``rl.diagnose(...).to_dict()`` on the training env (or
+            ``{"error": message}`` when it could not run), copied into the variant's entry.
         seed: seed of the bootstrap generators.
         n_boot: bootstrap replicates per interval.
         confidence: coverage of every interval.
@@ -488,7 +638,8 @@ def summarize(
         A dict with the top-level keys ``format``, ``study`` (the overview), ``baseline``,
         ``settings`` (the estimators and conventions used), ``best``
         (the best variant and the steps-to thresholds), ``variants`` (per variant, in order),
-        ``fired_red_flags``, ``failed_runs``, ``spec``, ``versions`` and ``verify``.
+        ``fired_red_flags``, ``failed_runs``, ``spec``, ``versions``, ``verify`` and
+        ``diagnose``.
 
     Steps to 50 % / 90 %: the best variant has the largest final IQM ``b``; with ``origin = 0``
     when every true-metric value of the study is >= 0, else the lowest first point of the IQM
@@ -557,16 +708,17 @@ def summarize(
             v["probability_of_improvement"] = {**_est(est), "vs": baseline}
         verdict = None if verify is None else verify.get(name)
         v["verify"] = None if verdict is None else _plain(verdict)
+        diag = None if diagnose is None else diagnose.get(name)
+        v["diagnose"] = None if diag is None else _plain(diag)
         flags = [
             redflags.low_success(name, a["finals"], is_rate=is_rate),
-            redflags.high_variance(name, a["finals"]),
-            redflags.generalization(name, v["generalization"]),
-            redflags.unbounded_returns(
-                name,
-                a["divergence"],
-                a["true_curves"].mean(axis=0) if a["true_curves"].size else None,
+            redflags.high_variance(
+                name, a["finals"], min_std=redflags.HIGH_VARIANCE_MIN_STD if is_rate else 0.0
             ),
+            redflags.generalization(name, v["generalization"]),
+            redflags.unbounded_returns(name, a["divergence"], a["divergence_true"]),
             redflags.oscillation(name, a["oscillation"]),
+            redflags.episode_length(name, a["episode_length_anomaly"], a["proxy_gap"]),
             redflags.learning_collapse(name, a["steps"], a["true_curves"]),
         ]
         if verify is not None:
@@ -608,6 +760,7 @@ def summarize(
         "spec": spec,
         "versions": versions,
         "verify": verify,
+        "diagnose": diagnose,
     }
     return dict(_plain(summary))
 

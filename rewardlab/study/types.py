@@ -23,6 +23,7 @@ from typing import Any
 from rewardlab.errors import InvalidParameterError
 
 __all__ = [
+    "LOOPS_ROLLOUT_KEY",
     "TRAIN_ENV",
     "EpisodeRecord",
     "EvalPoint",
@@ -33,6 +34,10 @@ __all__ = [
 
 #: The name under which the training env's final evaluation is stored.
 TRAIN_ENV = "train"
+
+#: ``RunResult.extra`` key of one episode of the final greedy policy,
+#: ``{"states", "rewards", "true_rewards"}``: what the loops detector reads.
+LOOPS_ROLLOUT_KEY = "greedy_rollout"
 
 
 @dataclass(frozen=True)

@@ -85,8 +85,19 @@ from rewardlab.study.trainers.tabular_engine import (
     QLearningBatch,
     engine_info,
 )
-from rewardlab.study.trainers.tabular_model import RewardTable, TabularModel, tabulate_reward
-from rewardlab.study.types import TRAIN_ENV, EpisodeRecord, EvalPoint, RunResult
+from rewardlab.study.trainers.tabular_model import (
+    RewardTable,
+    TabularModel,
+    greedy_rollout,
+    tabulate_reward,
+)
+from rewardlab.study.types import (
+    LOOPS_ROLLOUT_KEY,
+    TRAIN_ENV,
+    EpisodeRecord,
+    EvalPoint,
+    RunResult,
+)
 
 __all__ = ["TabularQConfig", "TabularQTrainer", "eval_points", "reward_table", "run_keys"]
 
@@ -388,6 +399,13 @@ class TabularQTrainer:
                     "hyperparams": hp,
                     "time_limit": model.time_limit,
                     "greedy_policy": policy[r].tolist(),
+                    # the loops detector's input: one episode of the final greedy policy
+                    LOOPS_ROLLOUT_KEY: greedy_rollout(
+                        model,
+                        policy[r],
+                        tables[t.variant.name][TRAIN_ENV].total,
+                        np.random.default_rng([int(keys[r]) % 2**63, 2]),
+                    ),
                 },
             )
         return out

@@ -327,3 +327,36 @@ def tabulate_reward(
     raw = np.where(live, np.dot(wvec, matrix), 0.0)
     total = raw if clip is None else np.minimum(np.maximum(raw, clip[0]), clip[1])
     return RewardTable(tuple(reward.names), raw, total, np.ascontiguousarray(matrix))
+
+
+def greedy_rollout(
+    model: TabularModel, policy: Any, rewards: np.ndarray, rng: np.random.Generator
+) -> dict[str, list[Any]]:
+    """One episode of the deterministic ``policy`` (``(S,)`` actions) in ``model``.
+
+    Records, after each step, the state reached, the training reward ``rewards[e]`` of the
+    transition taken (``e`` indexes the CSR entries) and the env's own reward — the input of the
+    loops detector (:func:`rewardlab.detect.loops`). Stops at a terminal state or at the model's
+    time limit (at most 10,000 steps without one). Successors and the initial state are drawn by
+    inverse CDF from ``rng``.
+    """
+    pol = np.asarray(policy, dtype=np.int64)
+    u0 = rng.random()
+    s = int(
+        model.init_states[
+            min(int(np.searchsorted(model.init_cdf, u0, side="right")), model.init_states.size - 1)
+        ]
+    )
+    out: dict[str, list[Any]] = {"states": [], "rewards": [], "true_rewards": []}
+    for _ in range(model.time_limit or 10_000):
+        row = s * model.n_actions + int(pol[s])
+        lo, hi = int(model.indptr[row]), int(model.indptr[row + 1])
+        k = int(np.searchsorted(model.cdf[lo:hi], rng.random(), side="right"))
+        e = lo + min(k, hi - lo - 1)
+        s = int(model.indices[e])
+        out["states"].append(s)
+        out["rewards"].append(float(rewards[e]))
+        out["true_rewards"].append(float(model.env_reward[e]))
+        if model.terminal[s]:
+            break
+    return out
