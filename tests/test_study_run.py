@@ -255,3 +255,42 @@ def test_cli_validate_report_and_json(tmp_path, capsys):
     printed = capsys.readouterr().out
     assert "report:" in printed and (out / "report.html").exists()
     assert main(["report", str(tmp_path / "nowhere")]) == 2
+
+
+def test_ctrl_c_stops_cleanly_and_keeps_finished_runs(tmp_path):
+    study_file = killable_study(tmp_path / "study.toml")
+    out = tmp_path / "interrupted"
+    cmd = [
+        sys.executable,
+        "-m",
+        "rewardlab",
+        "validate",
+        str(study_file),
+        "--out",
+        str(out),
+        "--workers",
+        "2",
+        "--no-progress",
+    ]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 240
+    try:
+        while time.monotonic() < deadline and proc.poll() is None:
+            if (out / "study.sqlite").exists():
+                with Store.open(out) as store:
+                    if len(store.finished_keys()) >= 4:
+                        break
+            time.sleep(0.05)
+        assert proc.poll() is None, "the study finished before it could be interrupted"
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130
+    assert "interrupted:" in err and "run the same command again to resume" in err
+    with Store.open(out) as store:
+        kept = store.finished_keys()
+        assert 4 <= len(kept) < 32 and store.count().get("failed", 0) == 0
+    resumed = run_study(rl.load_study(study_file), workers=1, out=out, progress=False, report=False)
+    assert resumed.ran == 32 - len(kept)

@@ -31,7 +31,11 @@ _THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
 
 
 def _init_worker() -> None:
-    """One BLAS/torch thread per worker: workers already use every core between them."""
+    """One BLAS/torch thread per worker (workers already use every core between them), and no
+    Ctrl-C: the parent handles it, stops the workers and keeps the finished runs."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     for var in _THREAD_VARS:
         os.environ.setdefault(var, "1")
 
@@ -115,10 +119,17 @@ class LocalBackend:
         finally:
             self.shutdown()
 
-    def shutdown(self) -> None:
-        """Stop the workers, dropping units not started (finished ones are already recorded)."""
+    def shutdown(self, *, kill: bool = False) -> None:
+        """Stop the workers, dropping units not started (finished ones are already recorded).
+
+        ``kill`` also terminates the units in flight (after Ctrl-C), instead of letting them run
+        to the end unobserved.
+        """
         if self._pool is not None:
+            processes = list(getattr(self._pool, "_processes", {}).values()) if kill else []
             self._pool.shutdown(wait=False, cancel_futures=True)
+            for proc in processes:
+                proc.terminate()
             self._pool = None
 
 
@@ -162,8 +173,12 @@ class RayBackend:
                 ray.cancel(ref, force=True)
             self.shutdown()
 
-    def shutdown(self) -> None:
-        """Stop the local Ray instance this backend started (a cluster is left running)."""
+    def shutdown(self, *, kill: bool = False) -> None:
+        """Stop the local Ray instance this backend started (a cluster is left running).
+
+        Tasks in flight are cancelled by :meth:`run` when it is interrupted; ``kill`` is
+        accepted for symmetry with :class:`LocalBackend`.
+        """
         if self._started:
             import ray
 

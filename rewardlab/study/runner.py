@@ -125,7 +125,7 @@ def run_study(
                     ran += len(results)
                     bar.advance(results)
             except KeyboardInterrupt:
-                engine.shutdown()
+                engine.shutdown(kill=True)
                 bar.close()
                 print(
                     f"\ninterrupted: {len(store.finished_keys())}/{total} runs are finished and "
