@@ -54,7 +54,6 @@ Example:
 from __future__ import annotations
 
 import warnings
-import zlib
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -634,26 +633,13 @@ def greedy_rollout(
         >>> out["states"], out["true_rewards"]
         ([1, 2], [0.0, 1.0])
     """
-    rng = np.random.default_rng(seed)
-    p = mdp.transitions
-    indptr, indices, data = np.asarray(p.indptr), np.asarray(p.indices), np.asarray(p.data)
-    true = np.asarray(mdp.transition_reward, dtype=np.float64)
-    terminal = np.asarray(mdp.terminal, dtype=bool)
-    init = np.cumsum(np.asarray(mdp.initial, dtype=np.float64))
-    s = int(min(np.searchsorted(init, rng.random() * init[-1], side="right"), init.size - 1))
-    out: dict[str, list[Any]] = {"states": [], "rewards": [], "true_rewards": []}
-    for _ in range(int(time_limit)):
-        row = s * int(mdp.n_actions) + int(policy[s])
-        lo, hi = int(indptr[row]), int(indptr[row + 1])
-        cdf = np.cumsum(data[lo:hi])
-        j = lo + int(min(np.searchsorted(cdf, rng.random() * cdf[-1], side="right"), hi - lo - 1))
-        s = int(indices[j])
-        out["states"].append(s)
-        out["rewards"].append(float(rewards[j]))
-        out["true_rewards"].append(float(true[j]))
-        if terminal[s]:
-            break
-    return out
+    from rewardlab.study.trainers.tabular_model import TabularModel
+    from rewardlab.study.trainers.tabular_model import greedy_rollout as rollout
+
+    model = TabularModel.from_mdp(mdp, int(time_limit))
+    return rollout(
+        model, policy, np.asarray(rewards, dtype=np.float64), np.random.default_rng(seed)
+    )
 
 
 def _outcomes(entry: Mapping[str, Any]) -> dict[str, bool | None]:
@@ -732,8 +718,8 @@ def calibrate(
         A :class:`CalibrationReport`.
     """
     from rewardlab.study.envspec import RunTask, VariantSpec
-    from rewardlab.study.summary import LOOPS_ROLLOUT_KEY, summarize
-    from rewardlab.study.trainers.tabular import TabularQTrainer, reward_table
+    from rewardlab.study.summary import summarize
+    from rewardlab.study.trainers.tabular import TabularQTrainer
     from rewardlab.study.types import EvalSchedule, TrueMetric
 
     seed_list = _check_seeds(seeds)
@@ -778,13 +764,7 @@ def calibrate(
             raise InvalidParameterError(
                 f"calibrate: case {case.name!r}, seed {failed[0].seed}: the run failed: {last[0]}"
             )
-        mdp = case.env.tabular(GAMMA)
-        table = reward_table(mdp, variant)
-        crc = zlib.crc32(case.name.encode("utf-8"))
-        for r in results:
-            r.extra[LOOPS_ROLLOUT_KEY] = greedy_rollout(
-                mdp, r.extra["greedy_policy"], table, r.extra["time_limit"], [r.seed, crc]
-            )
+        for r in results:  # the trainer recorded r.extra[LOOPS_ROLLOUT_KEY] (a greedy rollout)
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", RuntimeWarning)
                 entry = summarize({case.name: [r]}, case.name, spec=spec, versions={}, n_boot=200)[
