@@ -61,6 +61,27 @@ def flaky_trainer(env_factory, reward, seed, budget, evaluate):
         if term or trunc:
             env.reset()
     evaluate(lambda obs: 0, budget)
+
+
+def sleepy_trainer(env_factory, reward, seed, budget, evaluate):
+    import time
+    time.sleep(60)
+    evaluate(lambda obs: 0, budget)
+
+
+class NaNTrainer:
+    name = "nan"
+    batched = False
+
+    def train(self, task):
+        from rewardlab.study.types import EvalPoint, RunResult
+        value = float("nan") if task.seed == 1 else 0.5
+        p = EvalPoint(step=task.budget, true_metric=value, proxy_return=0.0, env_return=0.0,
+                      episode_length=1.0, episodes=1)
+        return RunResult(task.variant.name, task.seed, "finished", curve=[p], final={"train": p})
+
+
+nan_trainer = NaNTrainer()
 """
 
 
@@ -294,3 +315,55 @@ def test_ctrl_c_stops_cleanly_and_keeps_finished_runs(tmp_path):
         assert 4 <= len(kept) < 32 and store.count().get("failed", 0) == 0
     resumed = run_study(rl.load_study(study_file), workers=1, out=out, progress=False, report=False)
     assert resumed.ran == 32 - len(kept)
+
+
+def test_non_finite_results_become_failed_runs(tmp_path):
+    study = Study(
+        env="FrozenLake-v1",
+        variants={"b": {"terms": {"task": TASK}}, "a": {"terms": {"task": TASK}}},
+        trainer="study_run_helpers:nan_trainer",
+        seeds=3,
+        budget=10,
+        evaluation={"every": 10, "episodes": 1},
+        true_metric="env_reward",
+    )
+    res = run_study(study, workers=1, out=tmp_path, progress=False)
+    status = {(r.variant, r.seed): r.status for r in res.results}
+    assert status == {(v, s): ("failed" if s == 1 else "finished") for v in "ab" for s in range(3)}
+    failed = next(r for r in res.results if r.status == "failed")
+    assert "curve[0] (step 10).true_metric = nan" in failed.error
+    assert list(res.summary["variants"]) == ["b", "a"]  # the study's order, not sorted
+
+
+def test_ctrl_c_kills_the_runs_in_flight(tmp_path):
+    study_file = tmp_path / "sleepy.toml"
+    study_file.write_text(
+        'seeds = 4\nbudget = 10\n[env]\nid = "FrozenLake-v1"\n'
+        '[trainer]\nname = "study_run_helpers:sleepy_trainer"\n'
+        "[evaluation]\nevery = 10\nepisodes = 1\n"
+        '[variants.v]\nreward = { terms = { task = { type = "env_reward" } } }\n'
+    )
+    cmd = [
+        sys.executable,
+        "-m",
+        "rewardlab",
+        "validate",
+        str(study_file),
+        "--out",
+        str(tmp_path / "out"),
+        "--workers",
+        "2",
+        "--no-progress",
+    ]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        time.sleep(8)  # the workers are spawned and sleeping in their first runs
+        assert proc.poll() is None
+        t0 = time.monotonic()
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=30)
+        assert time.monotonic() - t0 < 20  # it did not wait for the 60 s runs in flight
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130

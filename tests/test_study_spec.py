@@ -236,3 +236,43 @@ def test_demo_toml_is_the_builtin_demo():
     toml = load_study(EXAMPLES / "demo_study.toml").to_dict()
     builtin = demo_study().to_dict()
     assert toml == builtin
+
+
+def test_spec_hash_follows_the_content_of_files_and_modules(study_dir):
+    # a module name of its own: "tiny_potentials" may already be imported from another test's dir
+    (study_dir / "hash_potentials.py").write_text(POTENTIALS)
+    shaped = study_dir / "shaped.toml"
+    shaped.write_text(SHAPED.replace("tiny_potentials:phi", "hash_potentials:phi"))
+    path = study_dir / "study.toml"
+    h0 = load_study(path).spec_hash()
+    assert load_study(path).spec_hash() == h0
+    shaped.write_text(shaped.read_text().replace("gamma = 0.99", "gamma = 0.99\n"))
+    h1 = load_study(path).spec_hash()
+    assert h1 != h0  # the reward file's text changed
+    pots = study_dir / "hash_potentials.py"
+    pots.write_text(pots.read_text().replace("-(np.abs", "-2 * (np.abs"))
+    assert load_study(path).spec_hash() != h1  # the potential's source changed
+
+
+def test_spec_hash_follows_reward_objects():
+    import numpy as np
+
+    def study(fill):
+        reward = rl.Reward({"t": rl.terms.TableReward(np.full(16, fill))})
+        return Study(env="FrozenLake-v1", variants={"a": reward}, seeds=1, budget=10)
+
+    assert study(0.0).spec_hash() == study(0.0).spec_hash()
+    assert study(0.0).spec_hash() != study(100.0).spec_hash()
+
+
+def test_success_counts_a_terminal_state_reached_on_the_last_allowed_step():
+    from rewardlab.study.types import EpisodeRecord
+
+    both = EpisodeRecord(
+        env_return=1.0, proxy_return=1.0, length=6, terminated=True, truncated=True
+    )
+    timeout = EpisodeRecord(
+        env_return=0.0, proxy_return=0.0, length=6, terminated=False, truncated=True
+    )
+    metric = TrueMetric("success", info_key=None)
+    assert metric(both) == 1.0 and metric(timeout) == 0.0

@@ -100,6 +100,7 @@ class LocalBackend:
             mp_context=multiprocessing.get_context("spawn"),
             initializer=_init_worker,
         )
+        completed = False
         try:
             pending = {self._pool.submit(execute_unit, p) for p in payloads}
             while pending:
@@ -116,8 +117,9 @@ class LocalBackend:
                             "try fewer --workers."
                         ) from exc
                     yield result
-        finally:
-            self.shutdown()
+            completed = True
+        finally:  # interrupted (Ctrl-C, an error, the caller stopped): kill the units in flight
+            self.shutdown(kill=not completed)
 
     def shutdown(self, *, kill: bool = False) -> None:
         """Stop the workers, dropping units not started (finished ones are already recorded).

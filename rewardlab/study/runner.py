@@ -11,6 +11,7 @@ raised) are recorded with their traceback and retried on resume.
 from __future__ import annotations
 
 import json
+import math
 import sys
 import time
 from collections.abc import Sequence
@@ -120,7 +121,7 @@ def run_study(
             payloads = [pack_unit(u) for u in units]
             try:
                 for unit_results in engine.run(payloads):
-                    results = [RunResult.from_dict(d) for d in unit_results]
+                    results = [_checked(RunResult.from_dict(d)) for d in unit_results]
                     store.record(results)
                     ran += len(results)
                     bar.advance(results)
@@ -144,6 +145,44 @@ def run_study(
 
         report_path = write_report(summary, out_dir)
     return StudyResults(study, results, summary, out_dir, report_path, resumed, ran)
+
+
+def _checked(r: RunResult) -> RunResult:
+    """``r``, or ``r`` as a failed run if an evaluation holds NaN or ±inf (named in the error).
+
+    A non-finite number is a trainer's (or a reward's) bug; recording it as a failed run keeps
+    the study going and the store's numeric columns meaningful.
+    """
+    if r.status != "finished":
+        return r
+    points = [(f"curve[{i}] (step {p.step})", p) for i, p in enumerate(r.curve)]
+    points += [(f"final[{env!r}]", p) for env, p in r.final.items()]
+    for where, p in points:
+        values = {
+            "true_metric": p.true_metric,
+            "proxy_return": p.proxy_return,
+            "env_return": p.env_return,
+            "episode_length": p.episode_length,
+            **{f"term_returns[{k!r}]": v for k, v in p.term_returns.items()},
+        }
+        for name, v in values.items():
+            if not math.isfinite(v):
+                error = (
+                    f"non-finite result: {where}.{name} = {v!r}. The trainer or the reward "
+                    "produced NaN/inf (check the reward's terms, e.g. with on_nonfinite='raise')."
+                )
+                return RunResult(
+                    r.variant,
+                    r.seed,
+                    "failed",
+                    curve=r.curve,
+                    final={},
+                    train_episodes=r.train_episodes,
+                    wall_time=r.wall_time,
+                    error=error,
+                    extra=r.extra,
+                )
+    return r
 
 
 def summary_from_store(store: Store) -> dict[str, Any]:

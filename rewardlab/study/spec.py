@@ -52,6 +52,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import re
 import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -226,8 +227,21 @@ class Study:
         }
 
     def spec_hash(self) -> str:
-        """SHA-256 of :meth:`to_dict` (sorted keys): a store refuses to resume another study."""
-        blob = json.dumps(self.to_dict(), sort_keys=True, default=str).encode()
+        """SHA-256 of the study's content: a store refuses to resume a different study.
+
+        It covers :meth:`to_dict` (sorted keys) and what that names but does not contain: the
+        bytes of every file a string in it names (reward files, ``.npy`` tables, relative to
+        ``base_dir``), the source file of every ``"module:attr"`` reference, and, for rewards
+        given as Python objects, a digest of their cloudpickle (code and arrays included). The
+        references made inside TOML reward files are followed the same way.
+        """
+        content = _fingerprint(self.to_dict(), self.base_dir)
+        content["reward_objects"] = {
+            v.name: hashlib.sha256(_pickled(v.reward)).hexdigest()
+            for v in self.variants
+            if isinstance(v.reward, Reward)
+        }
+        blob = json.dumps(content, sort_keys=True, default=str).encode()
         return hashlib.sha256(blob).hexdigest()
 
     def __repr__(self) -> str:
@@ -454,6 +468,55 @@ def _metric(value: Any, source: str) -> TrueMetric:
         f"{source}: true_metric: expected 'success', 'env_reward', "
         f"'module:attr' or a table, got {value!r}."
     )
+
+
+def _pickled(obj: Any) -> bytes:
+    import cloudpickle
+
+    return bytes(cloudpickle.dumps(obj))
+
+
+def _file_digest(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _fingerprint(x: Any, base_dir: str | None) -> Any:
+    """``x`` with every string that names a file or a module replaced by its content's digest."""
+    if isinstance(x, Mapping):
+        return {str(k): _fingerprint(v, base_dir) for k, v in x.items()}
+    if isinstance(x, list):
+        return [_fingerprint(v, base_dir) for v in x]
+    if not isinstance(x, str):
+        return x
+    if _REF.match(x):
+        import importlib.util
+
+        module = x.split(":", 1)[0]
+        try:
+            found = importlib.util.find_spec(module)
+        except (ImportError, ValueError):
+            found = None
+        origin = getattr(found, "origin", None)
+        if origin and Path(origin).is_file():
+            return {"ref": x, "source_sha256": _file_digest(Path(origin))}
+        return x
+    path = Path(x)
+    if not path.is_absolute() and base_dir is not None:
+        path = Path(base_dir) / path
+    if len(x) < 4096 and path.suffix and path.is_file():
+        out: dict[str, Any] = {"file": x, "sha256": _file_digest(path)}
+        if path.suffix == ".toml":  # a reward file: follow the references it makes too
+            import tomllib
+
+            try:
+                out["refs"] = _fingerprint(tomllib.loads(path.read_text()), str(path.parent))
+            except (tomllib.TOMLDecodeError, UnicodeDecodeError):
+                pass  # not a reward file; its bytes are hashed all the same
+        return out
+    return x
+
+
+_REF = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_][\w.]*$")
 
 
 def _jsonable(x: Any) -> Any:

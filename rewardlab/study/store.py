@@ -113,7 +113,7 @@ class Store:
             store._conn.executemany(
                 "INSERT INTO meta (key, value) VALUES (?, ?)",
                 [
-                    ("spec", json.dumps(spec, sort_keys=True, default=str)),
+                    ("spec", json.dumps(spec, default=str)),  # keeps the variants' order
                     ("spec_hash", spec_hash),
                     ("created_at", repr(time.time())),
                     ("versions", json.dumps(vers, sort_keys=True)),

@@ -101,7 +101,9 @@ class TrueMetric:
     """What the reward does not see, computed per evaluation episode.
 
     * ``kind="success"`` — ``1.0`` if the episode succeeded, else ``0.0``: ``bool(info[info_key])``
-      of the last step when ``info_key`` is set, else *terminated and not truncated*;
+      of the last step when ``info_key`` is set, else *terminated* — a terminal state was
+      reached, also on the last allowed step, where Gymnasium's ``TimeLimit`` reports
+      ``truncated`` too (an episode that only ran out of time is not a success);
     * ``kind="env_reward"`` — the unshaped env return (for FrozenLake, the success indicator);
     * ``kind="custom"`` — ``fn`` (``"module:attr"``) called with the :class:`EpisodeRecord`.
 
@@ -137,7 +139,7 @@ class TrueMetric:
         if self.kind == "success":
             if self.info_key is not None and self.info_key in ep.last_info:
                 return float(bool(ep.last_info[self.info_key]))
-            return float(ep.terminated and not ep.truncated)
+            return float(ep.terminated)
         from rewardlab.config import resolve_ref
 
         assert self.fn is not None

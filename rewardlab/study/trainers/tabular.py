@@ -27,8 +27,8 @@ deterministic). Evaluation episode ``i`` of seed ``k`` uses the same random stre
 for every variant and on every env (common random numbers, as
 :func:`~rewardlab.study.trainers.evaluate.evaluate_policy` reuses reset seeds); ``final["train"]``
 is the evaluation at ``step = budget``. The engine sees no ``info``: ``EpisodeRecord.last_info`` is
-empty, so ``TrueMetric("success")`` is *terminated and not truncated*; a study whose env reports
-the success key in ``info`` is refused (use ``"env_reward"`` or trainer ``"sb3"``).
+empty, so ``TrueMetric("success")`` is *terminated* (a terminal state reached); a study whose env
+reports the success key in ``info`` is refused (use ``"env_reward"`` or trainer ``"sb3"``).
 
 ``train_episodes``: training is split into ``train_log_windows`` equal windows of steps; each
 window in which episodes ended gives one record ``{"step": <steps at the window's end>,
@@ -209,7 +209,7 @@ def eval_points(
         if metric.kind == "env_reward":
             true = env
         else:
-            true = [float(bool(term[i]) and not bool(trunc_l[i])) for i in range(n)]
+            true = [float(bool(term[i])) for i in range(n)]
         out.append(
             EvalPoint(
                 step=int(step),
@@ -272,7 +272,7 @@ def _check_info_key(spec: Any, metric: Any) -> None:
         raise ConfigError(
             f"true metric 'success' reads info[{metric.info_key!r}], which {spec.label} reports; "
             "the tabular engine simulates from P and sees no info. Use kind='env_reward' (or "
-            "info_key=None: terminated and not truncated), or trainer 'sb3'."
+            "info_key=None: a terminal state reached), or trainer 'sb3'."
         )
 
 
