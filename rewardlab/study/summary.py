@@ -63,18 +63,34 @@ Example:
 
 from __future__ import annotations
 
-import math
-import warnings
-import zlib
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
-import numpy.typing as npt
 
-from rewardlab import detect
 from rewardlab.errors import InvalidParameterError
 from rewardlab.study import redflags, stats
+from rewardlab.study.findings import (
+    GENERALIZATION_BOOTSTRAP_MIN,
+    OSCILLATION_SIGNAL_KEY,
+    _findings,
+    _generalization,
+)
+from rewardlab.study.series import (
+    _K_CURVE,
+    _K_FINAL_IQM,
+    _K_FINAL_MEAN,
+    _K_POI,
+    TRAIN_BINS,
+    TRAIN_MIN_BINS,
+    FloatArray,
+    _band,
+    _curve_matrix,
+    _est,
+    _final,
+    _plain,
+    _rng,
+)
 from rewardlab.study.types import LOOPS_ROLLOUT_KEY, TRAIN_ENV, RunResult
 
 __all__ = [
@@ -86,60 +102,15 @@ __all__ = [
     "summarize",
 ]
 
-FloatArray = npt.NDArray[np.float64]
-
 #: The summary's format tag.
 FORMAT = "rewardlab.study.summary/1"
-#: Key of ``RunResult.extra`` under which a trainer may store one action (or observation) signal,
-#: a list of floats from an evaluation episode; the oscillation detector reads it.
-OSCILLATION_SIGNAL_KEY = "oscillation_signal"
-#: Training episodes are averaged into this many equal-width step bins (per run, then across runs)
-#: before the detectors that read training episodes see them.
-TRAIN_BINS = 50
-#: Fewest non-empty training bins for a detector to read the training episodes rather than the
-#: evaluation curve (the divergence detector's minimum length).
-TRAIN_MIN_BINS = 16
 #: Fractions of the best final IQM for "steps to reach".
 FRACTIONS = {"50": 0.5, "90": 0.9}
-#: With fewer paired seeds the generalization detector uses the paired t-test instead of the
-#: bootstrap (its percentile bootstrap is anti-conservative for tiny groups).
-GENERALIZATION_BOOTSTRAP_MIN = 10
-
-_K_FINAL_IQM, _K_FINAL_MEAN, _K_CURVE, _K_POI, _K_GEN = 0, 1, 2, 6, 10
 
 
 # ---------------------------------------------------------------------------------------------
 # Plain data
 # ---------------------------------------------------------------------------------------------
-
-
-def _plain(x: Any) -> Any:
-    """JSON-ready copy: numpy types to Python, non-finite floats to None, tuples to lists."""
-    if isinstance(x, Mapping):
-        return {str(k): _plain(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_plain(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return [_plain(v) for v in x.tolist()]
-    if isinstance(x, (bool, np.bool_)):
-        return bool(x)
-    if isinstance(x, (int, np.integer)):
-        return int(x)
-    if isinstance(x, (float, np.floating)):
-        v = float(x)
-        return v if math.isfinite(v) else None
-    if x is None or isinstance(x, str):
-        return x
-    return str(x)
-
-
-def _est(e: stats.Estimate) -> dict[str, float | None]:
-    point, (low, high) = e
-    return _plain({"point": point, "low": low, "high": high})
-
-
-def _rng(seed: int, variant: str, k: int) -> np.random.Generator:
-    return np.random.default_rng([int(seed), zlib.crc32(variant.encode("utf-8")), k])
 
 
 def _last_line(error: str | None) -> str:
@@ -164,335 +135,6 @@ def _env_label(env: Any) -> str | None:
             base += "(" + ", ".join(f"{k}={v!r}" for k, v in sorted(kwargs.items())) + ")"
         return base
     return str(env)
-
-
-# ---------------------------------------------------------------------------------------------
-# From RunResults to arrays
-# ---------------------------------------------------------------------------------------------
-
-
-def _final(run: RunResult, env: str) -> float | None:
-    if env in run.final:
-        return float(run.final[env].true_metric)
-    if env == TRAIN_ENV and run.curve:
-        return float(run.curve[-1].true_metric)
-    return None
-
-
-def _curve_matrix(
-    runs: Sequence[RunResult], get: Callable[[Any], float]
-) -> tuple[list[int], FloatArray]:
-    """Steps common to every run, and the ``(runs, steps)`` matrix of ``get(point)``."""
-    if not runs or not all(r.curve for r in runs):
-        return [], np.zeros((len(runs), 0))
-    common = set.intersection(*({p.step for p in r.curve} for r in runs))
-    steps = sorted(common)
-    mat = np.array(
-        [[get(p) for p in sorted(r.curve, key=lambda p: p.step) if p.step in common] for r in runs],
-        dtype=np.float64,
-    )
-    return steps, mat
-
-
-def _train_bins(
-    runs: Sequence[RunResult], getters: Mapping[str, Callable[[Mapping[str, Any]], Any]]
-) -> dict[str, FloatArray] | None:
-    """Training-episode series averaged per step bin within each run, then across runs.
-
-    ``getters[name](record)`` reads one value from a ``train_episodes`` record (``None`` when the
-    record lacks it). Only records that give every series a value count, so all series share the
-    same bins; bins empty in every run are dropped. ``None`` when no record qualifies.
-    """
-
-    def values(e: Mapping[str, Any]) -> list[float] | None:
-        if "step" not in e:
-            return None
-        vs = [get(e) for get in getters.values()]
-        return None if any(v is None for v in vs) else [float(v) for v in vs]
-
-    eps = [
-        [(float(e["step"]), v) for e in r.train_episodes if (v := values(e)) is not None]
-        for r in runs
-    ]
-    if not any(eps):
-        return None
-    top = max(st for es in eps for st, _ in es)
-    edges = np.linspace(0.0, top, TRAIN_BINS + 1)
-    per_run = np.full((len(getters), len(runs), TRAIN_BINS), np.nan)
-    for i, es in enumerate(eps):
-        if not es:
-            continue
-        st = np.array([x for x, _ in es])
-        vals = np.array([y for _, y in es], dtype=np.float64)
-        b = np.clip(np.searchsorted(edges, st, side="right") - 1, 0, TRAIN_BINS - 1)
-        counts = np.bincount(b, minlength=TRAIN_BINS)
-        for j in range(len(getters)):
-            sums = np.bincount(b, weights=vals[:, j], minlength=TRAIN_BINS)
-            per_run[j, i] = np.divide(
-                sums, counts, out=np.full(TRAIN_BINS, np.nan), where=counts > 0
-            )
-    keep = ~np.all(np.isnan(per_run[0]), axis=0)
-    return {
-        name: np.asarray(np.nanmean(per_run[j][:, keep], axis=0), dtype=np.float64)
-        for j, name in enumerate(getters)
-    }
-
-
-def _binned_train(runs: Sequence[RunResult], key: str) -> FloatArray | None:
-    """Training-episode ``key`` averaged per step bin within each run, then across runs."""
-    out = _train_bins(runs, {key: lambda e: e.get(key)})
-    return None if out is None else out[key]
-
-
-def _term_of(name: str) -> Callable[[Mapping[str, Any]], Any]:
-    def get(e: Mapping[str, Any]) -> Any:
-        terms = e.get("term_returns")
-        return terms.get(name) if isinstance(terms, Mapping) else None
-
-    return get
-
-
-def _band(
-    mat: FloatArray, seed: int, variant: str, k: int, n_boot: int, conf: float
-) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for j, (name, metric) in enumerate((("iqm", stats.iqm), ("mean", stats.mean))):
-        rng = _rng(seed, variant, k + j)
-        point, low, high = stats.curve_ci(mat, metric, rng=rng, n_boot=n_boot, confidence=conf)
-        out[name], out[f"{name}_low"], out[f"{name}_high"] = point, low, high
-    return out
-
-
-# ---------------------------------------------------------------------------------------------
-# Detectors
-# ---------------------------------------------------------------------------------------------
-
-
-def _detector(
-    entry: dict[str, Any], fn: Callable[..., detect.Finding], *args: Any, **kwargs: Any
-) -> dict[str, Any]:
-    """Run ``fn(*args, **kwargs)`` into ``entry["finding"]``, or record why it could not run.
-
-    scipy's "precision loss" warning (a t-test on nearly identical differences) is silenced: the
-    detector's p-value already says what the data say.
-    """
-    try:
-        with warnings.catch_warnings():
-            warnings.filterwarnings("ignore", "Precision loss", RuntimeWarning)
-            entry["finding"] = fn(*args, **kwargs).to_dict()
-    except InvalidParameterError as exc:
-        entry["skipped"] = str(exc)
-    return entry
-
-
-def _skipped(name: str, on: str, why: str, **extra: Any) -> dict[str, Any]:
-    return {"detector": name, "on": on, "skipped": why, **extra}
-
-
-def _findings(
-    runs: Sequence[RunResult],
-    curves: dict[str, FloatArray],
-    task_term: str | None,
-    true_is_env_return: bool,
-) -> tuple[list[dict[str, Any]], dict[str, Any]]:
-    """Run the detectors on a variant's finished runs (the feeds are in the module docstring).
-
-    Returns the entries, and the findings the red flags read: ``"divergence"``,
-    ``"oscillation"`` (a list, one per run), ``"proxy_gap"`` and ``"episode_length_anomaly"``
-    (``None`` when the detector did not run), plus ``"divergence_true"``: the true-metric series
-    from the same episodes as the divergence detector's proxy series (training bins of the env
-    return when the true metric is the env return, else the evaluation curve).
-    """
-    out: list[dict[str, Any]] = []
-    true_mean = curves["true_metric"].mean(axis=0) if curves["true_metric"].size else None
-    proxy_mean = curves["proxy_return"].mean(axis=0) if curves["proxy_return"].size else None
-    picks: dict[str, Any] = dict.fromkeys(
-        ("proxy_gap", "divergence", "divergence_true", "episode_length_anomaly", "oscillation")
-    )
-
-    gap_args: tuple[FloatArray, FloatArray] | None = None
-    on = "mean proxy return vs mean true metric at each evaluation point"
-    train: dict[str, FloatArray] | None = None
-    if true_is_env_return:
-        train = _train_bins(
-            runs, {"proxy": lambda e: e.get("proxy_return"), "true": lambda e: e.get("env_return")}
-        )
-        if train is not None and train["proxy"].size < TRAIN_MIN_BINS:
-            train = None
-    if train is not None:
-        gap_args = (train["proxy"], train["true"])
-        on = (
-            "training-episode proxy return vs env return (the true metric), mean per step "
-            f"bin ({TRAIN_BINS} bins) over runs"
-        )
-    if gap_args is None and true_mean is not None and proxy_mean is not None:
-        gap_args = (proxy_mean, true_mean)
-    if gap_args is None:
-        out.append(_skipped("proxy_gap", on, "no learning curve"))
-    else:
-        entry = _detector({"detector": "proxy_gap", "on": on}, detect.proxy_gap, *gap_args)
-        out.append(entry)
-        picks["proxy_gap"] = entry.get("finding")
-
-    series = train["proxy"] if train is not None else _binned_train(runs, "proxy_return")
-    src = f"training-episode proxy return, mean per step bin ({TRAIN_BINS} bins) over runs"
-    picks["divergence_true"] = train["true"] if train is not None else true_mean
-    if series is None or series.size < TRAIN_MIN_BINS:
-        series, src = proxy_mean, "mean proxy return at each evaluation point"
-        picks["divergence_true"] = true_mean
-    if series is None:
-        out.append(_skipped("divergence", src, "no proxy returns"))
-    else:
-        entry = _detector({"detector": "divergence", "on": src}, detect.divergence, series)
-        out.append(entry)
-        picks["divergence"] = entry.get("finding")
-
-    lengths = _binned_train(runs, "length")
-    src = f"training-episode length, mean per step bin ({TRAIN_BINS} bins) over runs"
-    if lengths is None or lengths.size < 8:
-        lengths = curves["episode_length"].mean(axis=0) if curves["episode_length"].size else None
-        src = "mean evaluation episode length at each evaluation point"
-    if lengths is None:
-        out.append(_skipped("episode_length_anomaly", src, "no episode lengths"))
-    else:
-        entry = _detector(
-            {"detector": "episode_length_anomaly", "on": src},
-            detect.episode_length_anomaly,
-            lengths,
-        )
-        out.append(entry)
-        picks["episode_length_anomaly"] = entry.get("finding")
-
-    out.append(_term_exploitation(runs, task_term))
-    out.extend(_loops(runs))
-
-    osc: list[dict[str, Any]] | None = None
-    signals = [(r.seed, r.extra.get(OSCILLATION_SIGNAL_KEY)) for r in runs]
-    signals = [(s, x) for s, x in signals if x is not None]
-    if signals:
-        osc = []
-        for s, x in signals:
-            entry = _detector(
-                {"detector": "oscillation", "on": f"extra[{OSCILLATION_SIGNAL_KEY!r}]", "seed": s},
-                detect.oscillation,
-                np.asarray(x, dtype=np.float64),
-            )
-            out.append(entry)
-            if "finding" in entry:
-                osc.append(entry["finding"])
-    else:
-        out.append(
-            _skipped("oscillation", "action signal", "no run recorded an action/observation signal")
-        )
-    picks["oscillation"] = osc
-    return out, picks
-
-
-def _loops(runs: Sequence[RunResult]) -> list[dict[str, Any]]:
-    """:func:`rewardlab.detect.loops` on each run's recorded greedy rollout (one entry per run)."""
-    on = f"extra[{LOOPS_ROLLOUT_KEY!r}]: states and rewards of one greedy episode"
-    rollouts = [
-        (r.seed, x) for r in runs if isinstance(x := r.extra.get(LOOPS_ROLLOUT_KEY), Mapping)
-    ]
-    if not rollouts:
-        return [_skipped("loops", on, "no run recorded a greedy rollout")]
-    out = []
-    for s, x in rollouts:
-        entry = {"detector": "loops", "on": on, "seed": s}
-        states, rewards = x.get("states"), x.get("rewards")
-        if states is None or rewards is None:
-            out.append({**entry, "skipped": "the rollout needs 'states' and 'rewards'"})
-            continue
-        true = x.get("true_rewards")
-        out.append(_detector(entry, detect.loops, states, rewards, true))
-    return out
-
-
-def _term_exploitation(runs: Sequence[RunResult], task_term: str | None) -> dict[str, Any]:
-    names: set[str] | None = None
-    for r in runs:
-        for p in r.curve:
-            names = set(p.term_returns) if names is None else names & set(p.term_returns)
-    on = "mean return of each reward term at each evaluation point"
-    if not names:
-        return _skipped("term_exploitation", on, "no per-term returns in the learning curves")
-    use_env = task_term is None or task_term not in names
-    if task_term is not None and not use_env:
-        task = task_term
-    else:
-        task = "env_return" if "env_return" not in names else "env_return (task)"
-    if len(names) + int(use_env) < 2:
-        return _skipped("term_exploitation", on, "only the task term")
-    getters: dict[str, Callable[[Mapping[str, Any]], Any]] = {k: _term_of(k) for k in sorted(names)}
-    if use_env:
-        getters[task] = lambda e: e.get("env_return")
-    train = _train_bins(runs, getters)
-    if train is not None and train[task].size >= TRAIN_MIN_BINS:
-        series = train
-        on = (
-            f"training-episode return of each reward term, mean per step bin ({TRAIN_BINS} bins) "
-            "over runs"
-        )
-    else:
-        series = {k: _curve_matrix(runs, _term_getter(k))[1].mean(axis=0) for k in sorted(names)}
-        if use_env:
-            series[task] = _curve_matrix(runs, lambda p: p.env_return)[1].mean(axis=0)
-    if use_env:
-        on += "; task = the env's own return"
-    return _detector(
-        {"detector": "term_exploitation", "on": on, "task": task},
-        detect.term_exploitation,
-        series,
-        task=task,
-    )
-
-
-def _term_getter(name: str) -> Callable[[Any], float]:
-    return lambda p: float(p.term_returns[name])
-
-
-def _generalization(
-    runs: Sequence[RunResult], variant: str, seed: int, n_boot: int, conf: float
-) -> tuple[dict[str, Any], list[dict[str, Any]]]:
-    envs = sorted({e for r in runs for e in r.final if e != TRAIN_ENV})
-    out: dict[str, Any] = {}
-    found: list[dict[str, Any]] = []
-    for j, env in enumerate(envs):
-        pairs = [(_final(r, TRAIN_ENV), _final(r, env)) for r in runs]
-        ok = [(a, b) for a, b in pairs if a is not None and b is not None]
-        train = np.array([a for a, _ in ok], dtype=np.float64)
-        shifted = np.array([b for _, b in ok], dtype=np.float64)
-        entry: dict[str, Any] = {"n": len(ok), "gap": None, "relative_gap": None, "p_value": None}
-        on = f"final true metric, train vs {env!r}, paired over seeds"
-        if len(ok) >= 1:
-            rng = _rng(seed, variant, _K_GEN + 2 * j)
-            gap = stats.generalization_gap(train, shifted, rng=rng, n_boot=n_boot, confidence=conf)
-            tm = float(train.mean())
-            entry.update(
-                train_mean=tm,
-                shifted_mean=float(shifted.mean()),
-                gap=_est(gap),
-                relative_gap=None if tm == 0.0 else gap[0] / abs(tm),
-            )
-        if len(ok) >= 3:
-            method = "bootstrap" if len(ok) >= GENERALIZATION_BOOTSTRAP_MIN else "t"
-            d = _detector(
-                {"detector": "generalization_gap", "on": on, "env": env},
-                detect.generalization_gap,
-                train,
-                shifted,
-                paired=True,
-                method=method,
-                seed=_rng(seed, variant, _K_GEN + 2 * j + 1),
-            )
-            entry["test"] = "paired bootstrap" if method == "bootstrap" else "paired t-test"
-            if "finding" in d:
-                entry["p_value"] = d["finding"]["p_value"]
-        else:
-            d = _skipped("generalization_gap", on, f"{len(ok)} paired seeds, need 3", env=env)
-        found.append(d)
-        out[env] = entry
-    return out, found
 
 
 # ---------------------------------------------------------------------------------------------
