@@ -208,33 +208,41 @@ def killable_study(path: Path, n_variants: int = 8, budget: int = 40000) -> Path
     return path
 
 
-def test_sigkill_mid_study_then_resume_equals_uninterrupted(tmp_path):
-    study_file = killable_study(tmp_path / "study.toml")
-    out = tmp_path / "killed"
+def validate_in_subprocess(study_file: Path, out: Path, workers: int) -> subprocess.Popen:
+    """``rewardlab validate`` in a child process (stderr captured as text)."""
     cmd = [
         sys.executable,
         "-m",
-        "rewardlab.cli",
+        "rewardlab",
         "validate",
         str(study_file),
         "--out",
         str(out),
         "--workers",
-        "1",
+        str(workers),
         "--no-progress",
     ]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    finished = 0
+    return subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+
+
+def wait_for_finished_runs(proc: subprocess.Popen, out: Path, n: int) -> None:
+    """Wait until the store in ``out`` holds ``n`` finished runs while ``proc`` still runs."""
     deadline = time.monotonic() + 240
-    try:
-        while time.monotonic() < deadline and proc.poll() is None:
-            if (out / "study.sqlite").exists():
-                with Store.open(out) as store:
-                    finished = len(store.finished_keys())
-                if finished >= 4:  # at least one variant's unit is in, others are not
+    while time.monotonic() < deadline and proc.poll() is None:
+        if (out / "study.sqlite").exists():
+            with Store.open(out) as store:
+                if len(store.finished_keys()) >= n:
                     break
-            time.sleep(0.05)
-        assert proc.poll() is None, "the study finished before it could be killed"
+        time.sleep(0.05)
+    assert proc.poll() is None, "the study finished before it could be stopped"
+
+
+def test_sigkill_mid_study_then_resume_equals_uninterrupted(tmp_path):
+    study_file = killable_study(tmp_path / "study.toml")
+    out = tmp_path / "killed"
+    proc = validate_in_subprocess(study_file, out, workers=1)
+    try:
+        wait_for_finished_runs(proc, out, 4)  # at least one variant's unit is in, others are not
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait()
     finally:
@@ -281,28 +289,9 @@ def test_cli_validate_report_and_json(tmp_path, capsys):
 def test_ctrl_c_stops_cleanly_and_keeps_finished_runs(tmp_path):
     study_file = killable_study(tmp_path / "study.toml")
     out = tmp_path / "interrupted"
-    cmd = [
-        sys.executable,
-        "-m",
-        "rewardlab",
-        "validate",
-        str(study_file),
-        "--out",
-        str(out),
-        "--workers",
-        "2",
-        "--no-progress",
-    ]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 240
+    proc = validate_in_subprocess(study_file, out, workers=2)
     try:
-        while time.monotonic() < deadline and proc.poll() is None:
-            if (out / "study.sqlite").exists():
-                with Store.open(out) as store:
-                    if len(store.finished_keys()) >= 4:
-                        break
-            time.sleep(0.05)
-        assert proc.poll() is None, "the study finished before it could be interrupted"
+        wait_for_finished_runs(proc, out, 4)
         proc.send_signal(signal.SIGINT)
         _, err = proc.communicate(timeout=60)
     finally:
@@ -343,19 +332,7 @@ def test_ctrl_c_kills_the_runs_in_flight(tmp_path):
         "[evaluation]\nevery = 10\nepisodes = 1\n"
         '[variants.v]\nreward = { terms = { task = { type = "env_reward" } } }\n'
     )
-    cmd = [
-        sys.executable,
-        "-m",
-        "rewardlab",
-        "validate",
-        str(study_file),
-        "--out",
-        str(tmp_path / "out"),
-        "--workers",
-        "2",
-        "--no-progress",
-    ]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = validate_in_subprocess(study_file, tmp_path / "out", workers=2)
     try:
         time.sleep(8)  # the workers are spawned and sleeping in their first runs
         assert proc.poll() is None
