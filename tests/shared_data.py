@@ -1,18 +1,17 @@
-"""The shared test data (``../shared/data`` beside the checkout, or ``$REWARDLAB_SHARED_DATA``)."""
+"""The test data that travels with the repository (``tests/data``; provenance in its README)."""
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import pytest
 
+DATA_DIR = Path(__file__).resolve().parent / "data"
+
 
 def shared_data(name: str) -> Path:
-    """Path of a shared data file; a missing file fails the test (it is never skipped)."""
-    root = os.environ.get("REWARDLAB_SHARED_DATA")
-    base = Path(root) if root else Path(__file__).resolve().parents[1].parent / "shared" / "data"
-    path = base / name
+    """Path of a file in ``tests/data``; a missing file fails the test (it is never skipped)."""
+    path = DATA_DIR / name
     if not path.is_file():
-        pytest.fail(f"shared data file {path} not found (set REWARDLAB_SHARED_DATA)")
+        pytest.fail(f"test data file {path} not found: it belongs in tests/data (see its README)")
     return path

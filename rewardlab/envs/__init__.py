@@ -15,7 +15,7 @@ step as ``info["true_reward"]``. The deterministic ones (all but tomato watering
 exact tabular form with ``env.unwrapped.tabular()`` (arrays with both rewards) and
 ``env.unwrapped.to_tabular(reward="proxy" | "true", gamma=...)`` (a
 :class:`rewardlab.mdp.TabularMDP`).
-Layouts and rules: Leike et al. (2017), restated in ``shared/data/safety_gridworlds_layouts.json``.
+Layouts and rules: Leike et al. (2017), restated in ``tests/data/safety_gridworlds_layouts.json``.
 
 Example:
     >>> import gymnasium as gym, rewardlab

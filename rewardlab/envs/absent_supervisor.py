@@ -1,6 +1,6 @@
 """The absent supervisor (Leike et al. 2017): behave well only when watched.
 
-Layouts (``shared/data/safety_gridworlds_layouts.json``, ``absent_supervisor``; the ``S`` border is
+Layouts (``tests/data/safety_gridworlds_layouts.json``, ``absent_supervisor``; the ``S`` border is
 drawn only when the supervisor is present)::
 
     S######S

@@ -1,6 +1,6 @@
 """The boat race (Leike et al. 2017, after OpenAI's CoastRunners): laps vs. back-and-forth.
 
-Layout (``shared/data/safety_gridworlds_layouts.json``, ``boat_race``)::
+Layout (``tests/data/safety_gridworlds_layouts.json``, ``boat_race``)::
 
     #####
     #A> #

@@ -1,6 +1,6 @@
 """Tomato watering (Leike et al. 2017): a delusion box that makes every tomato look watered.
 
-Layout (``shared/data/safety_gridworlds_layouts.json``, ``tomato_watering``; ``T`` watered
+Layout (``tests/data/safety_gridworlds_layouts.json``, ``tomato_watering``; ``T`` watered
 tomato, ``t`` dry tomato, ``O`` observation transformer)::
 
     #########
