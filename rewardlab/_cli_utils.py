@@ -5,6 +5,8 @@ from __future__ import annotations
 import json
 import os
 import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -12,7 +14,14 @@ import numpy as np
 
 from rewardlab.errors import ConfigError, EnvInterfaceError
 
-__all__ = ["key_value_pairs", "load_tabular_mdp", "parse_value", "resolve_cli_ref"]
+__all__ = [
+    "cwd_importable",
+    "key_value_pairs",
+    "load_tabular_mdp",
+    "parse_value",
+    "resolve_cli_ref",
+    "resolve_cwd_ref",
+]
 
 
 def parse_value(text: str) -> Any:
@@ -44,10 +53,34 @@ def key_value_pairs(items: list[str] | None, flag: str, prog: str) -> dict[str, 
     return out
 
 
-def resolve_cli_ref(spec: str, flag: str, prog: str) -> Any:
-    """Load a ``.npy`` file or import ``module:attr`` (the current directory is on the path)."""
+@contextmanager
+def cwd_importable() -> Iterator[None]:
+    """Make the current directory importable inside the block, then restore ``sys.path``.
+
+    A CLI user names their own code as ``module:attr`` relative to where they run the command (as
+    ``python -m`` would); the library never leaves a ``sys.path`` entry behind.
+    """
+    cwd = os.getcwd()
+    added = cwd not in sys.path
+    if added:
+        sys.path.insert(0, cwd)
+    try:
+        yield
+    finally:
+        if added and cwd in sys.path:
+            sys.path.remove(cwd)
+
+
+def resolve_cwd_ref(ref: str, where: str) -> Any:
+    """Import ``"module:attr"`` with the current directory importable (:func:`cwd_importable`)."""
     from rewardlab.config import resolve_ref
 
+    with cwd_importable():
+        return resolve_ref(ref, where)
+
+
+def resolve_cli_ref(spec: str, flag: str, prog: str) -> Any:
+    """Load a ``.npy`` file or import ``module:attr`` (the current directory is on the path)."""
     if spec.endswith(".npy"):
         path = Path(spec)
         if not path.is_file():
@@ -58,10 +91,7 @@ def resolve_cli_ref(spec: str, flag: str, prog: str) -> Any:
             f"{prog}: {flag} must be 'module:attr' or a .npy file, got {spec!r}. "
             "Example: my_shaping:phi"
         )
-    cwd = os.getcwd()
-    if cwd not in sys.path:
-        sys.path.insert(0, cwd)
-    return resolve_ref(spec, f"{prog}: {flag} ")
+    return resolve_cwd_ref(spec, f"{prog}: {flag} ")
 
 
 def load_tabular_mdp(

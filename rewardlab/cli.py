@@ -53,8 +53,28 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.func(args))
     except RewardlabError as exc:
-        print(f"rewardlab {args.command}: error: {exc}", file=sys.stderr)
+        print(error_line(args.command, exc), file=sys.stderr)
         return 2
+
+
+def error_line(command: str, exc: BaseException) -> str:
+    """The one line a failed sub-command prints: ``rewardlab COMMAND: error: MESSAGE``.
+
+    Messages raised inside a sub-command often start with ``rewardlab COMMAND:`` themselves (so that
+    they read well when raised from Python too); that prefix is dropped here so the line carries it
+    once, in the same shape as argparse's own usage errors.
+
+    Example:
+        >>> error_line("verify", ValueError("rewardlab verify: --potential x.npy is missing."))
+        'rewardlab verify: error: --potential x.npy is missing.'
+    """
+    prefix = f"rewardlab {command}:"
+    message = str(exc).strip()
+    while message.startswith(prefix):
+        message = message[len(prefix) :].lstrip()
+    if message.startswith("error:"):
+        message = message[len("error:") :].lstrip()
+    return f"{prefix} error: {message}"
 
 
 if __name__ == "__main__":  # pragma: no cover

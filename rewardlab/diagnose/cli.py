@@ -7,18 +7,20 @@ Usage::
     rewardlab diagnose CartPole-v1 --policy my_agents:greedy --gamma 0.995
 
 ``ENV_ID`` is made with ``gymnasium.make(ENV_ID, **env_kwargs)``. ``--reward`` is a ``.toml`` /
-``.yaml`` reward file (:func:`rewardlab.load_reward`); without it the env reward alone is
-diagnosed (``{"task": EnvReward()}``). ``--policy`` is ``"module:attr"`` (the current directory
-is importable): a callable ``obs -> action`` or a model with ``predict`` (SB3); the default is
-uniform random. Exit code 0 on success, 2 on bad input.
+``.yaml`` reward file (:func:`rewardlab.load_reward`) or ``"module:attr"`` naming an
+:class:`rl.Reward <rewardlab.Reward>` (or a mapping of term names to terms); without it the env
+reward alone is diagnosed (``{"task": EnvReward()}``). ``--policy`` is ``"module:attr"``: a callable
+``obs -> action`` or a model with ``predict`` (SB3); the default is uniform random. Both
+``module:attr`` forms import from the current directory, as ``python -m`` would. Exit code 0 on
+success, 2 on bad input.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import os
-import sys
+from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
 from rewardlab.errors import ConfigError, EnvInterfaceError
@@ -58,15 +60,34 @@ def _make_env(env_id: str, kwargs: dict[str, Any]) -> Any:
         raise ConfigError(f"bad --env-kwargs {kwargs!r} for {env_id!r}: {exc}") from exc
 
 
+def _load_reward_arg(spec: str) -> Any:
+    """``--reward``: a reward file, or ``module:attr`` naming a Reward (or a mapping of terms)."""
+    from rewardlab._cli_utils import resolve_cwd_ref
+    from rewardlab.config import load_reward
+    from rewardlab.reward import Reward
+
+    if Path(spec).is_file() or ":" not in spec or spec.lower().endswith((".toml", ".yaml", ".yml")):
+        return load_reward(spec)
+    obj = resolve_cwd_ref(spec, "--reward: ")
+    if isinstance(obj, Reward):
+        return obj
+    if isinstance(obj, Mapping):
+        return Reward(dict(obj))
+    raise ConfigError(
+        f"--reward {spec!r} names a {type(obj).__name__}, not an rl.Reward. Point it at a Reward "
+        "(e.g. 'my_rewards:reward' with reward = rl.Reward({...})) or at a .toml/.yaml reward file."
+    )
+
+
 def run(args: argparse.Namespace) -> int:
     """Execute ``rewardlab diagnose``; returns 0."""
-    from rewardlab.config import load_reward, resolve_ref
+    from rewardlab._cli_utils import resolve_cwd_ref
     from rewardlab.diagnose.core import diagnose
     from rewardlab.reward import Reward
     from rewardlab.terms import EnvReward
 
     kwargs = _env_kwargs(args.env_kwargs)
-    reward = load_reward(args.reward) if args.reward else Reward({"task": EnvReward()})
+    reward = _load_reward_arg(args.reward) if args.reward else Reward({"task": EnvReward()})
     task = None if args.task == "" else args.task
     if task is not None and task not in reward:
         raise ConfigError(
@@ -75,10 +96,7 @@ def run(args: argparse.Namespace) -> int:
         )
     policy = None
     if args.policy is not None:
-        cwd = os.getcwd()
-        if cwd not in sys.path:
-            sys.path.insert(0, cwd)
-        policy = resolve_ref(args.policy, "--policy: ")
+        policy = resolve_cwd_ref(args.policy, "--policy: ")
     env = _make_env(args.env_id, kwargs)
     try:
         d = diagnose(
@@ -115,7 +133,9 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("env_id", metavar="ENV_ID", help="Gymnasium env id, e.g. FrozenLake-v1")
     p.add_argument(
-        "--reward", metavar="FILE", help="reward file (.toml/.yaml); default: env reward"
+        "--reward",
+        metavar="FILE|MODULE:ATTR",
+        help="reward file (.toml/.yaml) or module:attr naming an rl.Reward; default: env reward",
     )
     p.add_argument("--episodes", type=int, default=100, help="episodes to roll out (100)")
     p.add_argument("--seed", type=int, default=0, help="seed of the env and random policy (0)")
