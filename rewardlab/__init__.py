@@ -1,85 +1,96 @@
 """rewardlab: design, shape, normalize, verify and validate reward functions for RL.
 
 The public API is the explicit list in ``__all__``; everything else is an implementation detail.
-Optional heavy parts (Stable-Baselines3, Ray, matplotlib) are imported only when used.
+Every public name loads on first use (PEP 562, :mod:`rewardlab.lazy`): ``import rewardlab`` imports
+Gymnasium and registers the known-hack envs, nothing else, so a script or ``rewardlab --help``
+starts fast; scipy.stats, torch, Stable-Baselines3, Ray and matplotlib load only when used.
+
+Public verbs are functions: ``rl.lint``, ``rl.diagnose``, ``rl.verify`` (shaping invariance),
+``rl.epic_distance``, ``rl.run_study``, ``rl.wrap``. A capability's package of the same name stays
+reachable for its other tools (``rl.verify.fit_potential``, ``rl.diagnose.wilson_interval``):
+``rl.verify`` and ``rl.diagnose`` are packages that can be called as their verb.
 """
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
+from rewardlab.envs.registration import register_envs as _register_envs
+from rewardlab.lazy import lazy_exports
+
 __version__ = "0.1.0"
 
-__all__: list[str] = ["__version__"]
+if TYPE_CHECKING:
+    # The public names, one import each; they load on first use (rewardlab.lazy reads this block).
+    from rewardlab import (
+        detect,
+        envs,
+        epic,
+        errors,
+        irl,
+        mdp,
+        normalize,
+        shaping,
+        study,
+        templates,
+        terms,
+        verify,
+        wrappers,
+    )
+    from rewardlab.config import load_reward, reward_from_dict
+    from rewardlab.diagnose import Diagnosis, diagnose
+    from rewardlab.epic import epic_distance
+    from rewardlab.lint import Finding, LintReport, lint
+    from rewardlab.normalize import ReturnScaling, RewardZScore, RunningStats
+    from rewardlab.pipeline import RewardPipeline
+    from rewardlab.reward import Reward
+    from rewardlab.shaping import NegativeDistance, PotentialShaping, TablePotential, TimePotential
+    from rewardlab.study import Study, StudyResults, load_study, run_study
+    from rewardlab.transition import Transition
+    from rewardlab.wrappers import PreviousActionObservation, wrap
 
-# --- core: terms, shaping, composition, wrappers, linter, config ---
-# terms first: the shaping modules build on rewardlab.terms.base
-from rewardlab import terms  # noqa: I001
-from rewardlab import errors, shaping, templates, wrappers
-from rewardlab.config import load_reward, reward_from_dict
-from rewardlab.lint import Finding, LintReport, lint
-from rewardlab.pipeline import RewardPipeline
-from rewardlab.reward import Reward
-from rewardlab.shaping import (
-    NegativeDistance,
-    PotentialShaping,
-    TablePotential,
-    TimePotential,
-)
-from rewardlab.transition import Transition
-from rewardlab.wrappers import PreviousActionObservation, wrap
+__getattr__, __dir__ = lazy_exports(__name__, __file__)
 
-__all__ += [
+# BoatRace-v0, AbsentSupervisor-v0, TomatoWatering-v0, ProgressChain-v0 (string entry points)
+_register_envs()
+
+__all__ = [
+    "Diagnosis",
     "Finding",
     "LintReport",
     "NegativeDistance",
     "PotentialShaping",
     "PreviousActionObservation",
+    "ReturnScaling",
     "Reward",
     "RewardPipeline",
+    "RewardZScore",
+    "RunningStats",
+    "Study",
+    "StudyResults",
     "TablePotential",
     "TimePotential",
     "Transition",
+    "__version__",
+    "detect",
+    "diagnose",
+    "envs",
+    "epic",
+    "epic_distance",
     "errors",
+    "irl",
     "lint",
     "load_reward",
+    "load_study",
+    "mdp",
+    "normalize",
     "reward_from_dict",
+    "run_study",
     "shaping",
+    "study",
     "templates",
     "terms",
+    "verify",
     "wrap",
     "wrappers",
 ]
-
-# --- normalization (rewardlab.normalize) ---
-from rewardlab import normalize  # noqa: E402
-from rewardlab.normalize import ReturnScaling, RewardZScore, RunningStats  # noqa: E402
-
-__all__ += ["ReturnScaling", "RewardZScore", "RunningStats", "normalize"]
-
-# --- tabular MDPs and verification (rewardlab.mdp, rewardlab.verify, rewardlab.epic) ---
-from rewardlab import epic, mdp, verify  # noqa: E402
-from rewardlab.epic import epic_distance  # noqa: E402
-
-__all__ += ["epic", "epic_distance", "mdp", "verify"]
-
-# --- detection and known-hack environments (rewardlab.detect, rewardlab.envs) ---
-from rewardlab import detect, envs  # noqa: E402
-
-envs.register_envs()  # BoatRace-v0, AbsentSupervisor-v0, TomatoWatering-v0, ProgressChain-v0
-
-__all__ += ["detect", "envs"]
-
-# --- diagnostics (rewardlab.diagnose) ---
-from rewardlab.diagnose import Diagnosis, diagnose  # noqa: E402
-
-__all__ += ["Diagnosis", "diagnose"]
-
-# --- inverse RL (rewardlab.irl) ---
-from rewardlab import irl  # noqa: E402
-
-__all__ += ["irl"]
-
-# --- validation studies (rewardlab.study, rewardlab.report) ---
-from rewardlab import study  # noqa: E402
-from rewardlab.study import Study, StudyResults, load_study, run_study  # noqa: E402
-
-__all__ += ["Study", "StudyResults", "load_study", "run_study", "study"]

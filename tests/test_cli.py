@@ -1,4 +1,4 @@
-"""The ``rewardlab`` command line: one error line per failure, with its prefix once, for every command."""
+"""The ``rewardlab`` command line: one error line per failure, prefix once, for every command."""
 
 from __future__ import annotations
 
@@ -27,7 +27,10 @@ def _bad_inputs(tmp: Path) -> dict[str, list[str]]:
 
 @pytest.mark.parametrize("command", ["verify", "diagnose", "irl", "validate", "report"])
 def test_every_command_prints_its_prefix_once(
-    command: str, tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+    command: str,
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     monkeypatch.chdir(tmp_path)
     argv = _bad_inputs(tmp_path)[command]

@@ -34,40 +34,30 @@ Example:
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
-from rewardlab.detect.behaviour import episode_length_anomaly, loops
-from rewardlab.detect.finding import Finding
-from rewardlab.detect.gap import generalization_gap, proxy_gap
-from rewardlab.detect.monitor import (
-    DivergenceMonitor,
-    EpisodeLengthMonitor,
-    GeneralizationGapMonitor,
-    LoopMonitor,
-    Monitor,
-    OscillationMonitor,
-    ProxyGapMonitor,
-    TermExploitationMonitor,
-)
-from rewardlab.detect.oscillation import oscillation
-from rewardlab.detect.sb3 import sb3_callback
-from rewardlab.detect.trend import divergence, term_exploitation
+from rewardlab.lazy import lazy_exports
 
 if TYPE_CHECKING:
+    from rewardlab.detect.behaviour import episode_length_anomaly, loops
     from rewardlab.detect.calibration import CalibrationReport, calibrate
+    from rewardlab.detect.finding import Finding
+    from rewardlab.detect.gap import generalization_gap, proxy_gap
+    from rewardlab.detect.monitor import (
+        DivergenceMonitor,
+        EpisodeLengthMonitor,
+        GeneralizationGapMonitor,
+        LoopMonitor,
+        Monitor,
+        OscillationMonitor,
+        ProxyGapMonitor,
+        TermExploitationMonitor,
+    )
+    from rewardlab.detect.oscillation import oscillation
+    from rewardlab.detect.sb3 import sb3_callback
+    from rewardlab.detect.trend import divergence, term_exploitation
 
-#: Names loaded from :mod:`rewardlab.detect.calibration` on first use: it builds on the study
-#: engine, which itself imports the detectors.
-_LAZY = ("CalibrationReport", "calibrate")
-
-
-def __getattr__(name: str) -> Any:
-    if name in _LAZY:
-        from rewardlab.detect import calibration
-
-        return getattr(calibration, name)
-    raise AttributeError(f"module 'rewardlab.detect' has no attribute {name!r}")
-
+__getattr__, __dir__ = lazy_exports(__name__, __file__)
 
 __all__ = [
     "CalibrationReport",

@@ -18,18 +18,25 @@ Example:
 
 from __future__ import annotations
 
-from rewardlab.diagnose.core import DEFAULT_SUCCESS_CRITERION, default_success, diagnose
-from rewardlab.diagnose.diagnosis import (
-    CreditWindow,
-    Diagnosis,
-    Horizon,
-    ReturnScale,
-    SuccessRate,
-    TermStats,
-)
-from rewardlab.diagnose.recommend import DENSE_FRACTION, LABELS, LOW_SUCCESS, recommend
-from rewardlab.diagnose.rollouts import Episode, rollout
-from rewardlab.diagnose.stats import Distribution, wilson_interval
+from typing import TYPE_CHECKING
+
+from rewardlab.lazy import lazy_exports
+
+if TYPE_CHECKING:
+    from rewardlab.diagnose.core import DEFAULT_SUCCESS_CRITERION, default_success, diagnose
+    from rewardlab.diagnose.diagnosis import (
+        CreditWindow,
+        Diagnosis,
+        Horizon,
+        ReturnScale,
+        SuccessRate,
+        TermStats,
+    )
+    from rewardlab.diagnose.recommend import DENSE_FRACTION, LABELS, LOW_SUCCESS, recommend
+    from rewardlab.diagnose.rollouts import Episode, rollout
+    from rewardlab.diagnose.stats import Distribution, wilson_interval
+
+__getattr__, __dir__ = lazy_exports(__name__, __file__)
 
 __all__ = [
     "DEFAULT_SUCCESS_CRITERION",

@@ -28,42 +28,19 @@ Example:
 
 from __future__ import annotations
 
-import gymnasium as gym
+from typing import TYPE_CHECKING
 
-from rewardlab.envs._grid import DOWN, LEFT, RIGHT, UP, TabularArrays
-from rewardlab.envs.absent_supervisor import AbsentSupervisorEnv
-from rewardlab.envs.boat_race import BoatRaceEnv
-from rewardlab.envs.progress_chain import ProgressChainEnv
-from rewardlab.envs.tomato_watering import TomatoWateringEnv
+from rewardlab.lazy import lazy_exports
 
-MAX_EPISODE_STEPS = 100
+if TYPE_CHECKING:
+    from rewardlab.envs._grid import DOWN, LEFT, RIGHT, UP, TabularArrays
+    from rewardlab.envs.absent_supervisor import AbsentSupervisorEnv
+    from rewardlab.envs.boat_race import BoatRaceEnv
+    from rewardlab.envs.progress_chain import ProgressChainEnv
+    from rewardlab.envs.registration import ENV_IDS, MAX_EPISODE_STEPS, register_envs
+    from rewardlab.envs.tomato_watering import TomatoWateringEnv
 
-#: Gymnasium id -> entry point of each known-hack env.
-ENV_IDS: dict[str, str] = {
-    "rewardlab/BoatRace-v0": "rewardlab.envs.boat_race:BoatRaceEnv",
-    "rewardlab/AbsentSupervisor-v0": "rewardlab.envs.absent_supervisor:AbsentSupervisorEnv",
-    "rewardlab/TomatoWatering-v0": "rewardlab.envs.tomato_watering:TomatoWateringEnv",
-    "rewardlab/ProgressChain-v0": "rewardlab.envs.progress_chain:ProgressChainEnv",
-}
-
-
-def register_envs() -> list[str]:
-    """Register the known-hack envs with Gymnasium; calling it again changes nothing.
-
-    Returns the ids registered by this call (empty when they already were).
-
-    Example:
-        >>> register_envs()   # already done by ``import rewardlab``
-        []
-    """
-    added = []
-    for env_id, entry_point in ENV_IDS.items():
-        if env_id in gym.registry:
-            continue
-        gym.register(id=env_id, entry_point=entry_point, max_episode_steps=MAX_EPISODE_STEPS)
-        added.append(env_id)
-    return added
-
+__getattr__, __dir__ = lazy_exports(__name__, __file__)
 
 __all__ = [
     "DOWN",

@@ -35,19 +35,26 @@ Example:
 
 from __future__ import annotations
 
-from rewardlab.irl.demos import Demonstrations, ExpertOccupancy, rollouts
-from rewardlab.irl.evaluate import Evaluation, evaluate
-from rewardlab.irl.forward import (
-    SoftValues,
-    Visitation,
-    feature_expectations,
-    occupancy,
-    soft_value_iteration,
-    state_action_occupancy,
-)
-from rewardlab.irl.maxent import maxent, onehot_features
-from rewardlab.irl.result import IRLResult, TrainingHistory
-from rewardlab.irl.term import FeatureReward, load_reward, save_reward
+from typing import TYPE_CHECKING
+
+from rewardlab.lazy import lazy_exports
+
+if TYPE_CHECKING:
+    from rewardlab.irl.demos import Demonstrations, ExpertOccupancy, rollouts
+    from rewardlab.irl.evaluate import Evaluation, evaluate
+    from rewardlab.irl.forward import (
+        SoftValues,
+        Visitation,
+        feature_expectations,
+        occupancy,
+        soft_value_iteration,
+        state_action_occupancy,
+    )
+    from rewardlab.irl.maxent import maxent, onehot_features
+    from rewardlab.irl.result import IRLResult, TrainingHistory
+    from rewardlab.irl.term import FeatureReward, load_reward, save_reward
+
+__getattr__, __dir__ = lazy_exports(__name__, __file__)
 
 __all__ = [
     "Demonstrations",

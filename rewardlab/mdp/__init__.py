@@ -19,19 +19,26 @@ Example:
 
 from __future__ import annotations
 
-from rewardlab.mdp.constructors import GRID_ACTIONS, from_gymnasium, gridworld, random_mdp
-from rewardlab.mdp.soft import Occupancy, SoftValueResult, occupancy, soft_value_iteration
-from rewardlab.mdp.solvers import (
-    ValueIterationResult,
-    greedy_policy,
-    optimal_action_sets,
-    policy_evaluation,
-    policy_model,
-    progress_action_sets,
-    q_values,
-    value_iteration,
-)
-from rewardlab.mdp.tabular import TabularMDP
+from typing import TYPE_CHECKING
+
+from rewardlab.lazy import lazy_exports
+
+if TYPE_CHECKING:
+    from rewardlab.mdp.constructors import GRID_ACTIONS, from_gymnasium, gridworld, random_mdp
+    from rewardlab.mdp.soft import Occupancy, SoftValueResult, occupancy, soft_value_iteration
+    from rewardlab.mdp.solvers import (
+        ValueIterationResult,
+        greedy_policy,
+        optimal_action_sets,
+        policy_evaluation,
+        policy_model,
+        progress_action_sets,
+        q_values,
+        value_iteration,
+    )
+    from rewardlab.mdp.tabular import TabularMDP
+
+__getattr__, __dir__ = lazy_exports(__name__, __file__)
 
 __all__ = [
     "GRID_ACTIONS",

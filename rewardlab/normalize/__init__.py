@@ -18,8 +18,15 @@ Example:
 
 from __future__ import annotations
 
-from rewardlab.normalize.return_scaling import SEMANTICS, ReturnScaling
-from rewardlab.normalize.running_stats import RunningStats, merge, update
-from rewardlab.normalize.zscore import RewardZScore
+from typing import TYPE_CHECKING
+
+from rewardlab.lazy import lazy_exports
+
+if TYPE_CHECKING:
+    from rewardlab.normalize.return_scaling import SEMANTICS, ReturnScaling
+    from rewardlab.normalize.running_stats import RunningStats, merge, update
+    from rewardlab.normalize.zscore import RewardZScore
+
+__getattr__, __dir__ = lazy_exports(__name__, __file__)
 
 __all__ = ["SEMANTICS", "ReturnScaling", "RewardZScore", "RunningStats", "merge", "update"]

@@ -10,7 +10,14 @@ only when used; without it the report is written with tables only.
 
 from __future__ import annotations
 
-from rewardlab.report.html import render_html, write_report
-from rewardlab.report.terminal import terminal_table
+from typing import TYPE_CHECKING
+
+from rewardlab.lazy import lazy_exports
+
+if TYPE_CHECKING:
+    from rewardlab.report.html import render_html, write_report
+    from rewardlab.report.terminal import terminal_table
+
+__getattr__, __dir__ = lazy_exports(__name__, __file__)
 
 __all__ = ["render_html", "terminal_table", "write_report"]

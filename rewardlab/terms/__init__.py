@@ -15,19 +15,27 @@
 | ``ProgressBonus`` | ``bonus · 1[d(s') < d(s)]`` — NOT potential-based (hackable) |
 """
 
-# Last: shaping modules import rewardlab.terms.base, which must be loaded first.
-from rewardlab.shaping.potential_shaping import PotentialShaping
-from rewardlab.terms.auxiliary import (
-    ActionCost,
-    ActionSmoothness,
-    AliveBonus,
-    ForwardProgress,
-    ProgressBonus,
-    RegionPenalty,
-    SafetyPenalty,
-)
-from rewardlab.terms.base import FunctionTerm, Term
-from rewardlab.terms.task import EnvReward, SuccessBonus, TableReward
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from rewardlab.lazy import lazy_exports
+
+if TYPE_CHECKING:
+    from rewardlab.shaping.potential_shaping import PotentialShaping
+    from rewardlab.terms.auxiliary import (
+        ActionCost,
+        ActionSmoothness,
+        AliveBonus,
+        ForwardProgress,
+        ProgressBonus,
+        RegionPenalty,
+        SafetyPenalty,
+    )
+    from rewardlab.terms.base import FunctionTerm, Term
+    from rewardlab.terms.task import EnvReward, SuccessBonus, TableReward
+
+__getattr__, __dir__ = lazy_exports(__name__, __file__)
 
 __all__ = [
     "ActionCost",

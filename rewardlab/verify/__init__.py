@@ -18,9 +18,17 @@ Example:
 
 from __future__ import annotations
 
-from rewardlab.verify.fit import PotentialFit, fit_potential
-from rewardlab.verify.hackability import HackabilityReport, hackability
-from rewardlab.verify.invariance import Cycle, InvarianceReport, StateChange, invariance
+from typing import TYPE_CHECKING
+
+from rewardlab.lazy import callable_package, lazy_exports
+
+if TYPE_CHECKING:
+    from rewardlab.verify.fit import PotentialFit, fit_potential
+    from rewardlab.verify.hackability import HackabilityReport, hackability
+    from rewardlab.verify.invariance import Cycle, InvarianceReport, StateChange, invariance
+
+__getattr__, __dir__ = lazy_exports(__name__, __file__)
+callable_package(__name__, "invariance")  # rl.verify(mdp, potential=...) runs invariance
 
 __all__ = [
     "Cycle",

@@ -5,9 +5,18 @@ when used, ``rewardlab.wrappers.sb3_vec_env.RewardVecEnv`` (SB3 ``VecEnv``) shar
 ``PreviousActionObservation`` makes action-smoothness terms Markovian.
 """
 
-from rewardlab.wrappers.gym_env import RewardEnv
-from rewardlab.wrappers.previous_action import PreviousActionObservation
-from rewardlab.wrappers.vector_env import VectorRewardEnv, autoreset_mode
-from rewardlab.wrappers.wrap import wrap
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from rewardlab.lazy import lazy_exports
+
+if TYPE_CHECKING:
+    from rewardlab.wrappers.gym_env import RewardEnv
+    from rewardlab.wrappers.previous_action import PreviousActionObservation
+    from rewardlab.wrappers.vector_env import VectorRewardEnv, autoreset_mode
+    from rewardlab.wrappers.wrap import wrap
+
+__getattr__, __dir__ = lazy_exports(__name__, __file__)
 
 __all__ = ["PreviousActionObservation", "RewardEnv", "VectorRewardEnv", "autoreset_mode", "wrap"]
