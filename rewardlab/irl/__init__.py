@@ -41,7 +41,7 @@ from rewardlab.lazy import lazy_exports
 
 if TYPE_CHECKING:
     from rewardlab.irl.demos import Demonstrations, ExpertOccupancy, rollouts
-    from rewardlab.irl.evaluate import Evaluation, evaluate
+    from rewardlab.irl.evaluate import Evaluation, estimated_expert_policy, evaluate
     from rewardlab.irl.forward import (
         SoftValues,
         Visitation,
@@ -65,6 +65,7 @@ __all__ = [
     "SoftValues",
     "TrainingHistory",
     "Visitation",
+    "estimated_expert_policy",
     "evaluate",
     "feature_expectations",
     "load_reward",

@@ -10,9 +10,12 @@ with ``r_θ = Xθ`` for features ``X`` of shape ``(S, F)`` or ``(S, A, F)``, ``�
 expectations and ``V_0`` from soft value iteration. ``μ_E − μ_π`` is the ascent direction of the
 likelihood: expert minus learner feature expectations.
 
-Convergence rule: stop at the first iterate with occupancy gap ``max_s |D_π(s) − D_E(s)| ≤
-occupancy_tol`` (non-terminal states, discounted occupancies) or gradient norm ``‖∇f‖₂ ≤
-grad_tol``; otherwise after ``max_iter`` updates (``converged=False``).
+Convergence rule: stop at the first iterate with occupancy gap ``max_s |ω_π(s) − ω_E(s)| ≤
+occupancy_tol`` (all states: discounted occupancy of non-terminal states, discounted arrival
+probability of terminal states) or gradient norm ``‖∇f‖₂ ≤ grad_tol``; otherwise after
+``max_iter`` updates (``converged=False``). With sampled demonstrations of a stochastic MDP no
+policy may reproduce ``ω_E`` exactly: the likelihood fit then stops on the gradient, and the
+occupancy and feature gaps it reports stay what they are (they measure the fit, not the gradient).
 """
 
 from __future__ import annotations
@@ -346,6 +349,10 @@ def maxent(
             "method='causal'; use fit='occupancy'."
         )
     mu0 = _initial(mdp, initial, None if occ is None else occ.initial)
+    if initial is None:
+        initial_source = "demos" if occ is not None else "mdp"
+    else:
+        initial_source = initial if isinstance(initial, str) else "given"
     objective = Objective(
         dyn,
         horizon=horizon,
@@ -414,6 +421,7 @@ def maxent(
         expert_occupancy=expert_omega,
         expert_state_action=expert_sa,
         initial=mu0,
+        initial_source=initial_source,
         converged=converged,
         iterations=iters,
         evaluations=evals,

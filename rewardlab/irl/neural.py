@@ -82,11 +82,7 @@ def train_mlp(
         loss.backward()
         gnorm = math.sqrt(sum(float((p.grad * p.grad).sum()) for p in params))
         value = tp.value + 0.5 * l2 * float(sq.detach())
-        if per_action:
-            mu_diff = np.einsum("sa,saf->f", tp.grad, x)
-        else:
-            mu_diff = tp.grad @ x
-        recorder.add(value, tp, float(np.abs(mu_diff).max()), gnorm, r)
+        recorder.add(value, tp, objective.feature_gap(tp, x), gnorm, r)
         msg = stop_message(tp.gap, gnorm, occupancy_tol, grad_tol)
         done = msg is not None or k >= max_iter
         if done:

@@ -55,7 +55,10 @@ class TablePass:
     grad: FloatArray  #: ``∂f/∂r``, shaped like the reward table
     occupancy: FloatArray  #: the learner's ``ω`` ``(S,)`` (occupancy; arrivals at terminal states)
     policy: FloatArray  #: soft-optimal policy ``(H, S, A)`` or ``(S, A)``
-    gap: float  #: ``max_s |ω_π(s) − ω_E(s)|``
+    gap: float  #: ``max_s |ω_π(s) − ω_E(s)|`` over all states
+    #: the learner's ``ω_π(s, a)`` ``(S, A)`` from ``initial`` (terminal rows ``ω_π(s)/A``), for
+    #: state–action rewards; ``None`` for state rewards
+    occupancy_sa: FloatArray | None = None
 
 
 def effective_reward(mdp: TabularMDP, r: FloatArray) -> FloatArray:
@@ -138,7 +141,7 @@ class Objective:
         self.trajectory = trajectory
         self.epsilon = epsilon
         n_a = dyn.n_actions
-        live, term = dyn.live, dyn.terminal
+        term = dyn.terminal
         self._term_idx = np.flatnonzero(term)
         if dyn.has_terminal:
             # P(s'|s,a) into terminal states s', rows of terminal states zeroed: (S·A, n_term)
@@ -156,9 +159,37 @@ class Objective:
             if per_action:
                 if expert_sa is None:
                     raise ValueError("state-action rewards need the expert's (S, A) occupancy")
-                tgt = np.where(live[:, None], expert_sa, 0.0)
-                tgt[term] = (self.expert_omega[term] / n_a)[:, None]
-                self._target_sa = tgt
+                self._target_sa = self._expert_sa_table(expert_sa)
+        #: the expert's ``ω_E(s, a)`` (terminal rows ``ω_E(s)/A``) that feature gaps compare with
+        self.expert_omega_sa = (
+            self._expert_sa_table(expert_sa) if per_action and expert_sa is not None else None
+        )
+
+    def _expert_sa_table(self, expert_sa: FloatArray) -> FloatArray:
+        live, term = self.dyn.live, self.dyn.terminal
+        tgt = np.where(live[:, None], np.asarray(expert_sa, dtype=np.float64), 0.0)
+        tgt[term] = (self.expert_omega[term] / self.dyn.n_actions)[:, None]
+        return np.asarray(tgt)
+
+    def feature_gap(self, tp: TablePass, x: FloatArray) -> float:
+        """``‖μ_π − μ_E‖∞``, ``μ = Σ_s ω(s)·x(s)`` (``Σ_{s,a} ω(s, a)·x(s, a)`` for state–action
+        features): the learner's own occupancy from ``initial`` against the expert's — the same
+        ``ω_π`` and ``ω_E`` as the occupancy gap, so with one-hot state features the two gaps are
+        equal.
+
+        Note:
+            This is not the optimizer's gradient. With ``fit="likelihood"`` the gradient is
+            ``μ̃_π − μ_E`` with the learner *restarted along the demonstrations* (see the module
+            doc); it vanishes at the optimum even when no policy reproduces the demonstrated
+            occupancy (sampled demonstrations of a stochastic MDP), while this gap does not.
+        """
+        if self.per_action:
+            if tp.occupancy_sa is None or self.expert_omega_sa is None:
+                raise ValueError("state-action features need both state-action occupancies")
+            mu = np.einsum("sa,saf->f", tp.occupancy_sa - self.expert_omega_sa, x)
+        else:
+            mu = (tp.occupancy - self.expert_omega) @ x
+        return float(np.abs(mu).max()) if mu.size else 0.0
 
     def _setup_likelihood(self, e: FloatArray) -> None:
         """Sources ``ρ_t``, log-likelihood weights ``γ^t D_E[t](s,a)`` and the gradient target."""
@@ -232,6 +263,7 @@ class Objective:
                 value = float(self.initial @ v)
                 g_disc, g_omega = d_disc, omega
             g_sa = g_disc[:, None] * pi if self.per_action else None
+            omega_sa = d_disc[:, None] * pi if self.per_action else None
         else:
             vs, qs, pi = dyn.soft_backward(r_sa, h, trajectory=self.trajectory)
             d, d_disc = dyn.visitation(pi, h, self.initial)
@@ -248,6 +280,11 @@ class Objective:
                 value = float(self.initial @ vs[0])
                 g_d, g_disc, g_omega = d, d_disc, omega
             g_sa = dyn.state_action(g_d, pi, h) if self.per_action else None
+            omega_sa = dyn.state_action(d, pi, h) if self.per_action else None
+        if omega_sa is not None:
+            omega_sa = np.array(omega_sa)
+            if term:
+                omega_sa[dyn.terminal] = (omega[dyn.terminal] / dyn.n_actions)[:, None]
         if self.per_action:
             assert g_sa is not None
             if term:
@@ -261,7 +298,7 @@ class Objective:
                 value -= float(self._target_state @ r)
         diff = omega - self.expert_omega
         gap = float(np.abs(diff).max()) if diff.size else 0.0
-        return TablePass(float(value), grad, omega, pi, gap)
+        return TablePass(float(value), grad, omega, pi, gap, omega_sa)
 
     def _arrivals_inf(self, d: FloatArray, pi: FloatArray) -> FloatArray:
         """``Σ_t γ^t`` (mass entering each state from non-terminal states at step ``t``)."""

@@ -62,7 +62,7 @@ class Recorder:
 def _linear_eval(
     theta: FloatArray, objective: Objective, x: FloatArray, per_action: bool, l2: float
 ) -> tuple[float, FloatArray, TablePass, FloatArray, float]:
-    """(f, ∇f, pass, reward, feature gap) at θ for ``r = Xθ``."""
+    """(f, ∇f, pass, reward, feature gap) at θ for ``r = Xθ`` (:meth:`Objective.feature_gap`)."""
     r = x @ theta
     tp = objective.table_pass(r)
     if per_action:
@@ -71,7 +71,7 @@ def _linear_eval(
         mu_diff = tp.grad @ x
     value = tp.value + 0.5 * l2 * float(theta @ theta)
     grad = mu_diff + l2 * theta if l2 else mu_diff
-    return value, grad, tp, r, float(np.abs(mu_diff).max())
+    return value, grad, tp, r, objective.feature_gap(tp, x)
 
 
 def stop_message(gap: float, gnorm: float, occupancy_tol: float, grad_tol: float) -> str | None:

@@ -28,8 +28,13 @@ class TrainingHistory:
 
     Attributes:
         objective: ``f(θ_k)`` (negative expected causal log-likelihood, plus the L2 term).
-        occupancy_gap: ``max_s |D_π(s) − D_E(s)|`` over non-terminal states.
-        feature_gap: ``‖μ_π − μ_E‖∞`` (unregularized).
+        occupancy_gap: ``max_s |ω_π(s) − ω_E(s)|`` over all states (``ω``: the discounted
+            occupancy of non-terminal states, the discounted arrival probability of terminal
+            ones), the learner's ``ω_π`` from ``initial``.
+        feature_gap: ``‖μ_π − μ_E‖∞`` of those same occupancies, ``μ = Σ_s ω(s)·x(s)`` (or over
+            ``(s, a)`` for state–action features): with one-hot state features it equals
+            ``occupancy_gap``. It is not the optimizer's gradient, which for ``fit="likelihood"``
+            uses the learner restarted along the demonstrations (``grad_norm`` is its norm).
         grad_norm: ``‖∇f(θ_k)‖₂``.
         snapshot_iterations: iterations whose reward table was kept.
         snapshot_rewards: those reward tables, ``(K, S)`` or ``(K, S, A)``.
@@ -63,7 +68,10 @@ class IRLResult:
             non-terminal states and the discounted probability of entering each terminal state.
         expert_occupancy: the expert's ``ω_E`` ``(S,)``, likewise.
         expert_state_action: the expert's state–action occupancy ``(S, A)`` when known.
-        initial: the start distribution the learner was evaluated from.
+        initial: the start distribution the learner was fitted and is evaluated from.
+        initial_source: where ``initial`` came from: ``"demos"`` (the empirical distribution of
+            the demonstrations' first states), ``"mdp"`` (the MDP's own initial distribution) or
+            ``"given"`` (passed to :func:`~rewardlab.irl.maxent`).
         converged: whether the convergence rule was met (``message`` says which part).
         iterations: parameter updates performed.
         evaluations: objective evaluations (L-BFGS line searches take more than one per update).
@@ -94,15 +102,16 @@ class IRLResult:
     seconds: float
     n_trajectories: int | None = None
     mlp: tuple[tuple[FloatArray, FloatArray], ...] | None = None
+    initial_source: str = "given"
 
     @property
     def occupancy_gap(self) -> float:
-        """Final ``max_s |D_π(s) − D_E(s)|`` over non-terminal states."""
+        """Final ``max_s |ω_π(s) − ω_E(s)|`` over all states (see :class:`TrainingHistory`)."""
         return float(self.history.occupancy_gap[-1])
 
     @property
     def feature_gap(self) -> float:
-        """Final ``‖μ_π − μ_E‖∞``."""
+        """Final ``‖μ_π − μ_E‖∞`` of the same occupancies (see :class:`TrainingHistory`)."""
         return float(self.history.feature_gap[-1])
 
     @property
@@ -146,11 +155,20 @@ class IRLResult:
         *,
         curve_points: int = 20,
         epic_coverage: ArrayLike | str | None = "transitions",
+        initial: ArrayLike | str | None = None,
+        expert_policy: ArrayLike | None = None,
     ) -> Evaluation:
         """Compare the learned reward with the true one; see :func:`rewardlab.irl.evaluate`."""
         from rewardlab.irl.evaluate import evaluate
 
-        return evaluate(self, true_reward, curve_points=curve_points, epic_coverage=epic_coverage)
+        return evaluate(
+            self,
+            true_reward,
+            curve_points=curve_points,
+            epic_coverage=epic_coverage,
+            initial=initial,
+            expert_policy=expert_policy,
+        )
 
     def term(
         self,
