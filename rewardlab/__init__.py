@@ -6,9 +6,10 @@ Gymnasium and registers the known-hack envs, nothing else, so a script or ``rewa
 starts fast; scipy.stats, torch, Stable-Baselines3, Ray and matplotlib load only when used.
 
 Public verbs are functions: ``rl.lint``, ``rl.diagnose``, ``rl.verify`` (shaping invariance),
-``rl.epic_distance``, ``rl.run_study``, ``rl.wrap``. A capability's package of the same name stays
-reachable for its other tools (``rl.verify.fit_potential``, ``rl.diagnose.wilson_interval``):
-``rl.verify`` and ``rl.diagnose`` are packages that can be called as their verb.
+``rl.epic_distance``, ``rl.run_study``, ``rl.wrap``; a capability's other tools are imported from
+its package (``from rewardlab.diagnose import wilson_interval``). ``rl.verify`` is the package
+:mod:`rewardlab.verify`, callable as its verb, so ``rl.verify.invariance(...)`` and
+``rl.verify.fit_potential(...)`` work as well.
 """
 
 from __future__ import annotations

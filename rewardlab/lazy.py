@@ -105,8 +105,9 @@ class LazyPackage(ModuleType):
     Python binds a sub-module onto its parent package when the sub-module is first imported. Where
     a public name is a function defined in a sub-module of the same name (``rewardlab.lint.lint``,
     ``rewardlab.verify.invariance.invariance``), that binding would replace the function by the
-    module, depending on what was imported first. This class keeps the public name: the sub-module
-    stays reachable through ``sys.modules`` and ``import ... as``.
+    module, depending on what was imported first. This class keeps the public name; the sub-module
+    stays reachable with ``from package.module import name``, ``importlib.import_module`` and
+    ``sys.modules`` (``import package.module as m`` gives the public name, as it always did).
     """
 
     def __setattr__(self, name: str, value: Any) -> None:
