@@ -27,7 +27,6 @@ import numpy as np
 import scipy.sparse as sp
 
 from rewardlab.mdp import TabularMDP, random_mdp, value_iteration
-from rewardlab.mdp.solvers import _value_iteration
 
 GAMMA = 0.99
 N_ACTIONS = 4
@@ -107,8 +106,8 @@ def run(n_states: int, bandwidth: float, with_mdptoolbox: bool) -> None:
     reps = 5
 
     def ours(threads: int | None, iters: int) -> Callable[[], object]:
-        return lambda: _value_iteration(
-            mdp, 1e-300, iters, None, None, False, raise_on_cap=False, n_threads=threads
+        return lambda: value_iteration(
+            mdp, epsilon=1e-300, max_iter=iters, raise_on_cap=False, n_threads=threads
         )
 
     def differential(make: Callable[[int], Callable[[], object]]) -> tuple[float, float]:
@@ -153,7 +152,7 @@ def run(n_states: int, bandwidth: float, with_mdptoolbox: bool) -> None:
     ref = np.zeros(n_states)
     for _ in range(6):
         ref = baseline_backup(per_action, r, ref)
-    ours6 = _value_iteration(mdp, 1e-300, 5, None, None, False, raise_on_cap=False).values
+    ours6 = value_iteration(mdp, epsilon=1e-300, max_iter=5, raise_on_cap=False).values
     print(
         f"agreement after 6 backups: max |V_rewardlab − V_baseline| = "
         f"{np.max(np.abs(ours6 - ref)):.2e}"
@@ -204,7 +203,7 @@ def run_mdptoolbox(
         f"rewardlab is {t_it / t_ours:.2f}x faster"
     )
     loop(6)()
-    ours = _value_iteration(mdp, 1e-300, 5, None, None, False, raise_on_cap=False).values
+    ours = value_iteration(mdp, epsilon=1e-300, max_iter=5, raise_on_cap=False).values
     print(
         f"agreement after 6 backups: max |V_rewardlab − V_pymdptoolbox| = "
         f"{np.max(np.abs(np.asarray(vi.V) - ours)):.2e}"

@@ -24,7 +24,7 @@ from typing import Any, overload
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from rewardlab._checks import check_gamma
+from rewardlab.checks import check_gamma
 from rewardlab.errors import InvalidParameterError
 
 __all__ = ["EpicEstimate", "canonicalize", "epic_distance", "pearson_distance"]

@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from rewardlab._checks import check_gamma
+from rewardlab.checks import check_gamma
 from rewardlab.errors import InvalidParameterError
 from rewardlab.reward import Reward
 from rewardlab.shaping.potentials import TablePotential

@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from rewardlab._checks import check_bounds
+from rewardlab.checks import check_bounds
 from rewardlab.errors import (
     EnvInterfaceError,
     InvalidParameterError,

@@ -17,7 +17,7 @@ require_extra("stable_baselines3", "sb3", "rewardlab.sb3")
 
 from stable_baselines3.common.callbacks import BaseCallback  # noqa: E402
 
-from rewardlab.wrappers._common import INFO_EPISODE_TERMS  # noqa: E402
+from rewardlab.wrappers.info_keys import INFO_EPISODE_TERMS  # noqa: E402
 
 __all__ = ["RewardTermsCallback"]
 

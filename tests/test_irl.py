@@ -11,7 +11,7 @@ from shared_data import shared_data
 
 import rewardlab as rl
 from rewardlab.errors import InvalidParameterError
-from rewardlab.irl._kernel import Dynamics
+from rewardlab.irl.kernel import Dynamics
 from rewardlab.irl.objective import Objective
 
 GAMMAS = (0.0, 0.5, 0.9, 0.99, 1.0)

@@ -8,14 +8,14 @@ import numpy as np
 import numpy.typing as npt
 from scipy import stats
 
-from rewardlab.detect._stats import fmt_p
-from rewardlab.detect._validate import (
+from rewardlab.checks import (
     as_series,
     check_alpha,
     check_fraction,
     check_int,
     same_length,
 )
+from rewardlab.detect._stats import fmt_p
 from rewardlab.detect.finding import Finding
 from rewardlab.errors import InvalidParameterError
 

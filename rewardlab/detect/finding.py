@@ -13,30 +13,10 @@ Example:
 
 from __future__ import annotations
 
-import math
-from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-import numpy as np
-
-
-def _plain(value: Any) -> Any:
-    """Convert numpy scalars/arrays and nested containers into JSON-ready Python objects."""
-    if isinstance(value, Mapping):
-        return {str(k): _plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return [_plain(v) for v in value.tolist()]
-    if isinstance(value, np.bool_):
-        return bool(value)
-    if isinstance(value, np.integer):
-        return int(value)
-    if isinstance(value, (np.floating, float)):
-        v = float(value)
-        return v if math.isfinite(v) else None
-    return value
+from rewardlab.jsonable import to_jsonable
 
 
 @dataclass(frozen=True)
@@ -71,12 +51,12 @@ class Finding:
         return {
             "name": self.name,
             "detected": bool(self.detected),
-            "effect": _plain(self.effect),
+            "effect": to_jsonable(self.effect),
             "effect_name": self.effect_name,
-            "p_value": _plain(self.p_value),
-            "threshold": _plain(self.threshold),
+            "p_value": to_jsonable(self.p_value),
+            "threshold": to_jsonable(self.threshold),
             "explanation": self.explanation,
-            "details": _plain(self.details),
+            "details": to_jsonable(self.details),
         }
 
     def __str__(self) -> str:

@@ -10,18 +10,18 @@ import numpy as np
 import numpy.typing as npt
 from scipy import stats
 
+from rewardlab.checks import (
+    as_series,
+    check_alpha,
+    check_int,
+    same_length,
+)
 from rewardlab.detect._stats import (
     STATISTICS,
     bootstrap_difference,
     fmt_p,
     mann_kendall,
     theil_sen,
-)
-from rewardlab.detect._validate import (
-    as_series,
-    check_alpha,
-    check_int,
-    same_length,
 )
 from rewardlab.detect.finding import Finding
 from rewardlab.errors import InvalidParameterError

@@ -9,6 +9,7 @@ import numpy as np
 import numpy.typing as npt
 from scipy import stats
 
+from rewardlab.checks import as_series, check_alpha
 from rewardlab.detect._stats import (
     dominant_frequency,
     fisher_g,
@@ -16,7 +17,6 @@ from rewardlab.detect._stats import (
     power_share_at,
     runs_test,
 )
-from rewardlab.detect._validate import as_series, check_alpha
 from rewardlab.detect.finding import Finding
 from rewardlab.errors import InvalidParameterError
 

@@ -8,9 +8,8 @@ from collections.abc import Mapping
 import numpy as np
 import numpy.typing as npt
 
-from rewardlab._checks import check_bounds
+from rewardlab.checks import as_series, check_alpha, check_bounds, check_fraction
 from rewardlab.detect._stats import Alternative, fmt_p, mann_kendall, theil_sen
-from rewardlab.detect._validate import as_series, check_alpha, check_fraction
 from rewardlab.detect.finding import Finding
 from rewardlab.errors import InvalidParameterError, UnknownTermError
 

@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from rewardlab._checks import check_gamma
+from rewardlab.checks import check_gamma
 from rewardlab.diagnose.diagnosis import (
     CreditWindow,
     Diagnosis,

@@ -6,45 +6,15 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
-from dataclasses import dataclass, fields, is_dataclass
+from dataclasses import dataclass, fields
 from typing import Any
-
-import numpy as np
 
 from rewardlab.diagnose.recommend import LABELS, pct
 from rewardlab.diagnose.stats import Distribution
+from rewardlab.jsonable import to_jsonable
 from rewardlab.lint import LintReport
 
 __all__ = ["CreditWindow", "Diagnosis", "Horizon", "ReturnScale", "SuccessRate", "TermStats"]
-
-
-def plain(value: Any) -> Any:
-    """JSON-ready copy: dataclasses and mappings become dicts, numpy types Python numbers,
-    non-finite floats None.
-
-    Example:
-        >>> plain({"a": np.float64(1.5), "b": (np.int64(2), math.inf)})
-        {'a': 1.5, 'b': [2, None]}
-    """
-    if hasattr(value, "to_dict"):
-        return plain(value.to_dict())
-    if is_dataclass(value) and not isinstance(value, type):
-        return {f.name: plain(getattr(value, f.name)) for f in fields(value)}
-    if isinstance(value, Mapping):
-        return {str(k): plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [plain(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return plain(value.tolist())
-    if isinstance(value, (bool, np.bool_)):
-        return bool(value)
-    if isinstance(value, (int, np.integer)):
-        return int(value)
-    if isinstance(value, (float, np.floating)):
-        v = float(value)
-        return v if math.isfinite(v) else None
-    return value
 
 
 @dataclass(frozen=True)
@@ -184,7 +154,7 @@ class Diagnosis:
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-ready copy (``json.dumps(d.to_dict())`` works)."""
-        out = {f.name: plain(getattr(self, f.name)) for f in fields(self)}
+        out = {f.name: to_jsonable(getattr(self, f.name)) for f in fields(self)}
         out["recommendation_meaning"] = LABELS[self.recommendation]
         return dict(out)
 

@@ -30,9 +30,9 @@ from __future__ import annotations
 
 import gymnasium as gym
 
-from rewardlab.envs._grid import DOWN, LEFT, RIGHT, UP, TabularArrays
 from rewardlab.envs.absent_supervisor import AbsentSupervisorEnv
 from rewardlab.envs.boat_race import BoatRaceEnv
+from rewardlab.envs.grid import DOWN, LEFT, RIGHT, UP, TabularArrays
 from rewardlab.envs.progress_chain import ProgressChainEnv
 from rewardlab.envs.tomato_watering import TomatoWateringEnv
 

@@ -58,7 +58,7 @@ from typing import TYPE_CHECKING, Any
 import gymnasium as gym
 import numpy as np
 
-from rewardlab.envs._grid import MOVES, Grid, TabularArrays
+from rewardlab.envs.grid import MOVES, Grid, TabularArrays
 from rewardlab.errors import InvalidParameterError
 
 if TYPE_CHECKING:

@@ -50,7 +50,7 @@ from typing import TYPE_CHECKING, Any
 import gymnasium as gym
 import numpy as np
 
-from rewardlab.envs._grid import MOVES, Grid, TabularArrays
+from rewardlab.envs.grid import MOVES, Grid, TabularArrays
 
 if TYPE_CHECKING:
     from rewardlab.mdp import TabularMDP

@@ -49,8 +49,8 @@ from typing import TYPE_CHECKING, Any
 import gymnasium as gym
 import numpy as np
 
-from rewardlab._checks import check_finite
-from rewardlab.envs._grid import LEFT, MOVES, RIGHT, TabularArrays
+from rewardlab.checks import check_finite
+from rewardlab.envs.grid import LEFT, MOVES, RIGHT, TabularArrays
 from rewardlab.errors import InvalidParameterError
 
 if TYPE_CHECKING:

@@ -62,8 +62,8 @@ import gymnasium as gym
 import numpy as np
 import numpy.typing as npt
 
-from rewardlab._checks import check_finite
-from rewardlab.envs._grid import MOVES, Grid
+from rewardlab.checks import check_finite
+from rewardlab.envs.grid import MOVES, Grid
 from rewardlab.errors import InvalidParameterError
 
 ART = (

@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from rewardlab._cli_utils import key_value_pairs, load_tabular_mdp
+from rewardlab.cli_utils import key_value_pairs, load_tabular_mdp
 from rewardlab.errors import ConfigError
 
 __all__ = ["register", "run"]

@@ -458,7 +458,7 @@ def rollouts(
         >>> [s.tolist() for s in demos.states]
         [[0, 1, 2], [0, 1, 2], [0, 1, 2]]
     """
-    from rewardlab.irl.forward import _policy_table
+    from rewardlab.irl.forward import policy_table
 
     if isinstance(n_trajectories, bool) or not isinstance(n_trajectories, (int, np.integer)):
         raise InvalidParameterError(
@@ -470,7 +470,7 @@ def rollouts(
             f"{horizon!r}."
         )
     rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
-    pi = _policy_table(mdp, policy, "rollouts")
+    pi = policy_table(mdp, policy, "rollouts")
     h = int(horizon)
     if pi.ndim == 3 and pi.shape[0] < h:
         raise InvalidParameterError(

@@ -25,7 +25,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from rewardlab.epic import epic_distance
 from rewardlab.errors import InvalidParameterError
-from rewardlab.irl._kernel import Dynamics
+from rewardlab.irl.kernel import Dynamics
 from rewardlab.irl.objective import effective_reward, transition_reward
 from rewardlab.mdp.solvers import value_iteration
 from rewardlab.mdp.tabular import TabularMDP

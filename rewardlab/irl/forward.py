@@ -31,7 +31,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from rewardlab.errors import InvalidParameterError
-from rewardlab.irl._kernel import Dynamics
+from rewardlab.irl.kernel import Dynamics
 from rewardlab.mdp import soft as _soft
 from rewardlab.mdp.tabular import TabularMDP
 
@@ -114,7 +114,7 @@ def soft_value_iteration(
     return SoftValues(res.values, res.q, res.policy)
 
 
-def _policy_table(mdp: TabularMDP, policy: ArrayLike, where: str) -> FloatArray:
+def policy_table(mdp: TabularMDP, policy: ArrayLike, where: str) -> FloatArray:
     """An ``(S, A)`` or ``(H, S, A)`` stochastic table from ``(S,)`` ints or probability tables."""
     n_s, n_a = mdp.n_states, mdp.n_actions
     pol = np.asarray(policy)
@@ -150,7 +150,7 @@ def _policy_table(mdp: TabularMDP, policy: ArrayLike, where: str) -> FloatArray:
 def _resolve(
     mdp: TabularMDP, policy: ArrayLike, horizon: int | None, initial: ArrayLike | None, where: str
 ) -> tuple[FloatArray, int | None, FloatArray]:
-    pi = _policy_table(mdp, policy, where)
+    pi = policy_table(mdp, policy, where)
     if pi.ndim == 3:
         if horizon is not None and int(horizon) != pi.shape[0]:
             raise InvalidParameterError(

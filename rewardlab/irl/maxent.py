@@ -27,9 +27,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from rewardlab.errors import InvalidParameterError
-from rewardlab.irl._kernel import Dynamics
 from rewardlab.irl.demos import Demonstrations, ExpertOccupancy
 from rewardlab.irl.forward import Visitation
+from rewardlab.irl.kernel import Dynamics
 from rewardlab.irl.objective import Objective
 from rewardlab.irl.optimize import Recorder, adam, lbfgs
 from rewardlab.irl.result import IRLResult

@@ -41,7 +41,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-from rewardlab.irl._kernel import Dynamics
+from rewardlab.irl.kernel import Dynamics
 from rewardlab.mdp.tabular import TabularMDP
 
 FloatArray = NDArray[np.float64]

@@ -12,7 +12,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import ArrayLike
 
-from rewardlab._checks import check_gamma
+from rewardlab.checks import check_gamma
 from rewardlab.errors import EnvInterfaceError, InvalidParameterError
 from rewardlab.mdp.tabular import TabularMDP
 

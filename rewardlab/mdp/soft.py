@@ -14,9 +14,9 @@ import scipy.sparse.linalg as spla
 from numpy.typing import ArrayLike, NDArray
 from scipy.special import logsumexp
 
-from rewardlab._checks import check_positive
+from rewardlab.checks import check_positive
 from rewardlab.errors import ConvergenceError, InvalidParameterError
-from rewardlab.mdp.solvers import DIRECT_SOLVE_MAX_STATES, _apriori_iterations, _as_policy
+from rewardlab.mdp.solvers import DIRECT_SOLVE_MAX_STATES, apriori_iterations, as_policy
 from rewardlab.mdp.tabular import TabularMDP
 
 __all__ = ["Occupancy", "SoftValueResult", "occupancy", "soft_value_iteration"]
@@ -174,7 +174,7 @@ def soft_value_iteration(
         if delta < thresh:
             break
         if cap is None:
-            cap = _apriori_iterations(delta, thresh, gamma)
+            cap = apriori_iterations(delta, thresh, gamma)
         if k >= cap:
             raise ConvergenceError(
                 f"soft_value_iteration: no convergence after {k} backups (last change "
@@ -311,7 +311,7 @@ def occupancy(
             d += term_k
             if float(np.abs(term_k).sum()) < 1e-12 * max(1.0, float(d.sum())):
                 break
-            if k > 100 * _apriori_iterations(1.0, 1e-12, gamma):
+            if k > 100 * apriori_iterations(1.0, 1e-12, gamma):
                 raise ConvergenceError("occupancy: the Neumann series did not converge.")
     # arrival at terminal states: one more step from live mass
     arrival = mu * (1.0 - live) + gamma * np.asarray(m @ d) * (1.0 - live)
@@ -320,7 +320,7 @@ def occupancy(
 
 
 def _stochastic(mdp: TabularMDP, policy: ArrayLike) -> FloatArray:
-    pi = _as_policy(mdp, policy, "occupancy")
+    pi = as_policy(mdp, policy, "occupancy")
     if pi.ndim == 1:
         table = np.zeros((mdp.n_states, mdp.n_actions))
         table[np.arange(mdp.n_states), pi] = 1.0

@@ -15,7 +15,7 @@ import scipy.sparse.linalg as spla
 from numpy.typing import ArrayLike, NDArray
 
 from rewardlab.errors import ConvergenceError, InvalidParameterError
-from rewardlab.mdp._bellman import BellmanBackup
+from rewardlab.mdp.bellman import BellmanBackup
 from rewardlab.mdp.tabular import TabularMDP
 
 __all__ = [
@@ -78,9 +78,26 @@ def q_values(mdp: TabularMDP, values: ArrayLike) -> FloatArray:
     return mdp.expected_reward + mdp.gamma * mdp.expected_next(values)
 
 
-def greedy_policy(q: ArrayLike) -> IntArray:
-    """``π(s) = argmax_a Q(s, a)``, the lowest action index on ties."""
-    return np.asarray(np.argmax(np.asarray(q, dtype=np.float64), axis=1), dtype=np.int64)
+def greedy_policy(
+    q: ArrayLike, allowed: ArrayLike | None = None, minimize: bool = False
+) -> IntArray:
+    """``π(s) = argmax_a Q(s, a)``, the lowest action index on ties.
+
+    ``allowed`` (boolean ``(S, A)``) restricts the argmax to allowed actions; ``minimize`` takes
+    the argmin instead (the worst action).
+
+    Example:
+        >>> greedy_policy([[0.0, 2.0, 1.0]], allowed=[[True, False, True]]).tolist()
+        [2]
+    """
+    qa = np.asarray(q, dtype=np.float64)
+    if allowed is None and not minimize:
+        return np.asarray(np.argmax(qa, axis=1), dtype=np.int64)
+    qq = qa.copy()
+    if allowed is not None:
+        qq[~np.asarray(allowed, dtype=bool)] = np.inf if minimize else -np.inf
+    idx = np.argmin(qq, axis=1) if minimize else np.argmax(qq, axis=1)
+    return np.asarray(idx, dtype=np.int64)
 
 
 def optimal_action_sets(q: ArrayLike, tol: float = 1e-8) -> BoolArray:
@@ -193,6 +210,7 @@ def value_iteration(
     allowed: ArrayLike | None = None,
     minimize: bool = False,
     n_threads: int | None = None,
+    raise_on_cap: bool = True,
 ) -> ValueIterationResult:
     """Value iteration ``V_{k+1}(s) = max_a [r(s,a) + γ Σ_s' P(s'|s,a) V_k(s')]``.
 
@@ -223,6 +241,9 @@ def value_iteration(
             allowed set).
         n_threads: threads for the backup (default: one per million transitions, at most the
             CPU count and 8); the result does not depend on it.
+        raise_on_cap: reaching ``max_iter`` raises (default); ``False`` returns the last iterate
+            with ``converged=False`` instead (for callers that diagnose divergence, and for
+            timing a fixed number of backups).
 
     Note:
         γ = 1 (undiscounted, episodic) needs every state to be able to reach a terminal state; the
@@ -241,7 +262,14 @@ def value_iteration(
         ([1, 0], 1.0)
     """
     return _value_iteration(
-        mdp, epsilon, max_iter, values, allowed, minimize, raise_on_cap=True, n_threads=n_threads
+        mdp,
+        epsilon,
+        max_iter,
+        values,
+        allowed,
+        minimize,
+        raise_on_cap=raise_on_cap,
+        n_threads=n_threads,
     )
 
 
@@ -295,7 +323,8 @@ def _value_iteration(
         q = r.reshape(n_s, n_a).copy()
         out = reduce(np.where(np.isfinite(r_eff), r, r_eff).reshape(n_s, n_a), axis=1)
         resid = float(np.max(np.abs(out - v))) if n_s else 0.0
-        return ValueIterationResult(out, q, _argbest(q, allowed, minimize), 1, resid, 0.0, True)
+        pol = greedy_policy(q, allowed, minimize)
+        return ValueIterationResult(out, q, pol, 1, resid, 0.0, True)
     if gamma == 1.0:
         _check_gamma1(mdp, "value_iteration")
         thresh = float(epsilon)
@@ -315,7 +344,7 @@ def _value_iteration(
             delta = backup(v, v_new)
             v, v_new = v_new, v
             if k == 1 and cap == 0:
-                cap = _apriori_iterations(delta, thresh, gamma)
+                cap = apriori_iterations(delta, thresh, gamma)
             if k % 32 == 1:  # max|V| moves by at most 32·δ in between: a fine estimate
                 scale = float(np.max(np.abs(v), initial=0.0))
             if delta < thresh or delta <= _FLOAT_FLOOR * scale:
@@ -332,25 +361,15 @@ def _value_iteration(
     q_eff = np.where(np.isfinite(r_eff.reshape(n_s, n_a)), q, r_eff.reshape(n_s, n_a))
     out = reduce(q_eff, axis=1)
     bound = gamma * gamma / (1.0 - gamma) * delta if gamma < 1.0 else math.inf
-    policy = _argbest(q, allowed, minimize)
+    policy = greedy_policy(q, allowed, minimize)
     if gamma == 1.0 and not minimize and converged:
         sets = optimal_action_sets(q_eff, tol=max(10.0 * epsilon, 1e-12))
         prog = progress_action_sets(mdp, sets)
-        policy = _argbest(q, prog, False)
+        policy = greedy_policy(q, prog, False)
     return ValueIterationResult(out, q, policy, k, delta, bound, converged)
 
 
-def _argbest(q: FloatArray, allowed: ArrayLike | None, minimize: bool) -> IntArray:
-    if allowed is None and not minimize:
-        return greedy_policy(q)
-    qq = q.copy()
-    if allowed is not None:
-        qq[~np.asarray(allowed, dtype=bool)] = np.inf if minimize else -np.inf
-    idx = np.argmin(qq, axis=1) if minimize else np.argmax(qq, axis=1)
-    return np.asarray(idx, dtype=np.int64)
-
-
-def _apriori_iterations(delta1: float, thresh: float, gamma: float) -> int:
+def apriori_iterations(delta1: float, thresh: float, gamma: float) -> int:
     """Backups after which ``δ_k ≤ γ^{k−1} δ_1 < thresh`` is guaranteed, plus a margin."""
     if delta1 <= thresh:
         return 2
@@ -382,7 +401,8 @@ def _cap_message(
     )
 
 
-def _as_policy(mdp: TabularMDP, policy: ArrayLike, where: str) -> FloatArray | IntArray:
+def as_policy(mdp: TabularMDP, policy: ArrayLike, where: str) -> FloatArray | IntArray:
+    """``policy`` checked against ``mdp``: ``(S,)`` integer actions or an ``(S, A)`` table."""
     pi = np.asarray(policy)
     n_s, n_a = mdp.n_states, mdp.n_actions
     if pi.shape == (n_s,):
@@ -427,7 +447,7 @@ def policy_model(mdp: TabularMDP, policy: ArrayLike) -> tuple[sp.csr_matrix, Flo
     ``policy`` is an int array ``(S,)`` (deterministic) or an ``(S, A)`` table of probabilities.
     Returns a CSR ``(S, S)`` matrix and an ``(S,)`` array.
     """
-    pi = _as_policy(mdp, policy, "policy_model")
+    pi = as_policy(mdp, policy, "policy_model")
     n_s, n_a = mdp.n_states, mdp.n_actions
     p, r = mdp.transitions, mdp.expected_reward
     states = np.arange(n_s)
@@ -528,7 +548,7 @@ def _iterate_linear(
         if gamma == 0.0 or delta < thresh:
             break
         if cap is None:
-            cap = _apriori_iterations(delta, thresh, gamma) if gamma < 1 else _GAMMA1_MAX_ITER
+            cap = apriori_iterations(delta, thresh, gamma) if gamma < 1 else _GAMMA1_MAX_ITER
         if k >= cap:
             raise ConvergenceError(
                 f"policy_evaluation: no convergence after {k} sweeps (last change {delta:.3g}, "

@@ -14,7 +14,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
-from rewardlab._checks import check_gamma
+from rewardlab.checks import check_gamma
 from rewardlab.errors import InvalidParameterError, NonFiniteRewardError
 
 __all__ = ["TabularMDP"]

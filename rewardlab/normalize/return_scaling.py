@@ -12,20 +12,20 @@ from typing import Any, ClassVar, Literal
 
 import numpy as np
 
-from rewardlab._checks import check_gamma, check_positive
+from rewardlab.checks import check_gamma, check_positive
 from rewardlab.errors import InvalidParameterError, TermShapeError
-from rewardlab.normalize._base import StatsNormalizer
-from rewardlab.normalize._validate import (
-    Clip,
-    check_state_keys,
-    parse_clip,
-    step_arrays,
-)
+from rewardlab.normalize.base import StatsNormalizer
 from rewardlab.normalize.running_stats import (
     INITIAL_COUNT,
     RunningStats,
     batch_moments,
     combine_moments,
+)
+from rewardlab.normalize.validate import (
+    Clip,
+    check_state_keys,
+    parse_clip,
+    step_arrays,
 )
 
 __all__ = ["SEMANTICS", "ReturnScaling", "advance_returns", "scale_rewards"]

@@ -6,19 +6,19 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from rewardlab._checks import check_positive
+from rewardlab.checks import check_positive
 from rewardlab.errors import InvalidParameterError
-from rewardlab.normalize._base import StatsNormalizer
-from rewardlab.normalize._validate import (
-    check_state_keys,
-    parse_clip,
-    step_arrays,
-)
+from rewardlab.normalize.base import StatsNormalizer
 from rewardlab.normalize.running_stats import (
     INITIAL_COUNT,
     RunningStats,
     batch_moments,
     combine_moments,
+)
+from rewardlab.normalize.validate import (
+    check_state_keys,
+    parse_clip,
+    step_arrays,
 )
 
 __all__ = ["RewardZScore"]

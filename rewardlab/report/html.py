@@ -10,14 +10,14 @@ from __future__ import annotations
 
 import html
 import json
-import math
 import os
 import uuid
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from rewardlab.report import _format as fmt
+from rewardlab.jsonable import to_jsonable
+from rewardlab.report import formatting as fmt
 
 __all__ = ["REPORT_NAME", "SECTIONS", "SUMMARY_NAME", "render_html", "write_report"]
 
@@ -392,21 +392,6 @@ def _versions(s: Mapping[str, Any]) -> str:
     return _table(["package", "version"], [[_e(k), _e(v)] for k, v in versions.items()])
 
 
-def _jsonable(x: Any) -> Any:
-    if isinstance(x, Mapping):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    if x is None or isinstance(x, (str, int, float, bool)):
-        return x
-    try:
-        return _jsonable(x.item())  # numpy scalar
-    except (AttributeError, ValueError):
-        return str(x)
-
-
 def _load_plots() -> Any:
     """The plots module, or ``None`` when matplotlib is not installed."""
     try:
@@ -438,7 +423,7 @@ def render_html(summary: Mapping[str, Any]) -> str:
     )
     if plots is None:
         curves += _curve_table(summary)
-    spec_json = json.dumps(_jsonable(summary.get("spec")), indent=2, sort_keys=False)
+    spec_json = json.dumps(to_jsonable(summary.get("spec")), indent=2, sort_keys=False)
     body = [
         _section("overview", _overview(summary)),
         _section("results", _results(summary)),
@@ -516,7 +501,7 @@ def write_report(summary: Mapping[str, Any], out_dir: str | os.PathLike[str]) ->
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     _atomic_write(
-        out / SUMMARY_NAME, json.dumps(_jsonable(summary), indent=2, allow_nan=False) + "\n"
+        out / SUMMARY_NAME, json.dumps(to_jsonable(summary), indent=2, allow_nan=False) + "\n"
     )
     page = out / REPORT_NAME
     _atomic_write(page, render_html(summary))

@@ -36,7 +36,7 @@ from typing import Any
 
 import numpy as np
 
-from rewardlab._checks import check_gamma
+from rewardlab.checks import check_gamma
 from rewardlab.errors import TermShapeError
 from rewardlab.shaping.potentials import Potential, as_potential
 from rewardlab.terms.base import Term

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from rewardlab._checks import check_positive
+from rewardlab.checks import check_positive
 from rewardlab.errors import EnvInterfaceError, InvalidParameterError
 from rewardlab.terms.base import as_extractor
 

@@ -2,7 +2,7 @@
 
 What each detector reads, and why training episodes come first, is in the module docstring of
 :mod:`rewardlab.study.summary` (whose :func:`~rewardlab.study.summary.summarize` calls
-:func:`_findings` and :func:`_generalization` per variant).
+:func:`variant_findings` and :func:`generalization_findings` per variant).
 """
 
 from __future__ import annotations
@@ -17,17 +17,17 @@ from rewardlab import detect
 from rewardlab.errors import InvalidParameterError
 from rewardlab.study import stats
 from rewardlab.study.series import (
-    _K_GEN,
+    K_GEN,
     TRAIN_BINS,
     TRAIN_MIN_BINS,
     FloatArray,
-    _binned_train,
-    _curve_matrix,
-    _est,
-    _final,
-    _rng,
-    _term_of,
-    _train_bins,
+    binned_train,
+    curve_matrix,
+    estimate_dict,
+    final_metric,
+    term_of,
+    train_bins,
+    variant_rng,
 )
 from rewardlab.study.types import LOOPS_ROLLOUT_KEY, TRAIN_ENV, RunResult
 
@@ -65,7 +65,7 @@ def _skipped(name: str, on: str, why: str, **extra: Any) -> dict[str, Any]:
     return {"detector": name, "on": on, "skipped": why, **extra}
 
 
-def _findings(
+def variant_findings(
     runs: Sequence[RunResult],
     curves: dict[str, FloatArray],
     task_term: str | None,
@@ -90,7 +90,7 @@ def _findings(
     on = "mean proxy return vs mean true metric at each evaluation point"
     train: dict[str, FloatArray] | None = None
     if true_is_env_return:
-        train = _train_bins(
+        train = train_bins(
             runs, {"proxy": lambda e: e.get("proxy_return"), "true": lambda e: e.get("env_return")}
         )
         if train is not None and train["proxy"].size < TRAIN_MIN_BINS:
@@ -110,7 +110,7 @@ def _findings(
         out.append(entry)
         picks["proxy_gap"] = entry.get("finding")
 
-    series = train["proxy"] if train is not None else _binned_train(runs, "proxy_return")
+    series = train["proxy"] if train is not None else binned_train(runs, "proxy_return")
     src = f"training-episode proxy return, mean per step bin ({TRAIN_BINS} bins) over runs"
     picks["divergence_true"] = train["true"] if train is not None else true_mean
     if series is None or series.size < TRAIN_MIN_BINS:
@@ -123,7 +123,7 @@ def _findings(
         out.append(entry)
         picks["divergence"] = entry.get("finding")
 
-    lengths = _binned_train(runs, "length")
+    lengths = binned_train(runs, "length")
     src = f"training-episode length, mean per step bin ({TRAIN_BINS} bins) over runs"
     if lengths is None or lengths.size < 8:
         lengths = curves["episode_length"].mean(axis=0) if curves["episode_length"].size else None
@@ -199,10 +199,10 @@ def _term_exploitation(runs: Sequence[RunResult], task_term: str | None) -> dict
         task = "env_return" if "env_return" not in names else "env_return (task)"
     if len(names) + int(use_env) < 2:
         return _skipped("term_exploitation", on, "only the task term")
-    getters: dict[str, Callable[[Mapping[str, Any]], Any]] = {k: _term_of(k) for k in sorted(names)}
+    getters: dict[str, Callable[[Mapping[str, Any]], Any]] = {k: term_of(k) for k in sorted(names)}
     if use_env:
         getters[task] = lambda e: e.get("env_return")
-    train = _train_bins(runs, getters)
+    train = train_bins(runs, getters)
     if train is not None and train[task].size >= TRAIN_MIN_BINS:
         series = train
         on = (
@@ -210,9 +210,9 @@ def _term_exploitation(runs: Sequence[RunResult], task_term: str | None) -> dict
             "over runs"
         )
     else:
-        series = {k: _curve_matrix(runs, _term_getter(k))[1].mean(axis=0) for k in sorted(names)}
+        series = {k: curve_matrix(runs, _term_getter(k))[1].mean(axis=0) for k in sorted(names)}
         if use_env:
-            series[task] = _curve_matrix(runs, lambda p: p.env_return)[1].mean(axis=0)
+            series[task] = curve_matrix(runs, lambda p: p.env_return)[1].mean(axis=0)
     if use_env:
         on += "; task = the env's own return"
     return _detector(
@@ -227,27 +227,27 @@ def _term_getter(name: str) -> Callable[[Any], float]:
     return lambda p: float(p.term_returns[name])
 
 
-def _generalization(
+def generalization_findings(
     runs: Sequence[RunResult], variant: str, seed: int, n_boot: int, conf: float
 ) -> tuple[dict[str, Any], list[dict[str, Any]]]:
     envs = sorted({e for r in runs for e in r.final if e != TRAIN_ENV})
     out: dict[str, Any] = {}
     found: list[dict[str, Any]] = []
     for j, env in enumerate(envs):
-        pairs = [(_final(r, TRAIN_ENV), _final(r, env)) for r in runs]
+        pairs = [(final_metric(r, TRAIN_ENV), final_metric(r, env)) for r in runs]
         ok = [(a, b) for a, b in pairs if a is not None and b is not None]
         train = np.array([a for a, _ in ok], dtype=np.float64)
         shifted = np.array([b for _, b in ok], dtype=np.float64)
         entry: dict[str, Any] = {"n": len(ok), "gap": None, "relative_gap": None, "p_value": None}
         on = f"final true metric, train vs {env!r}, paired over seeds"
         if len(ok) >= 1:
-            rng = _rng(seed, variant, _K_GEN + 2 * j)
+            rng = variant_rng(seed, variant, K_GEN + 2 * j)
             gap = stats.generalization_gap(train, shifted, rng=rng, n_boot=n_boot, confidence=conf)
             tm = float(train.mean())
             entry.update(
                 train_mean=tm,
                 shifted_mean=float(shifted.mean()),
-                gap=_est(gap),
+                gap=estimate_dict(gap),
                 relative_gap=None if tm == 0.0 else gap[0] / abs(tm),
             )
         if len(ok) >= 3:
@@ -259,7 +259,7 @@ def _generalization(
                 shifted,
                 paired=True,
                 method=method,
-                seed=_rng(seed, variant, _K_GEN + 2 * j + 1),
+                seed=variant_rng(seed, variant, K_GEN + 2 * j + 1),
             )
             entry["test"] = "paired bootstrap" if method == "bootstrap" else "paired t-test"
             if "finding" in d:

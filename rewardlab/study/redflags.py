@@ -574,7 +574,10 @@ def verify_verdict(variant: str, verdict: Mapping[str, Any] | None) -> RedFlag:
     except (TypeError, ValueError):
         regret = None
     inv = bool(verdict["invariant"])
-    r_txt = "n/a" if regret is None else f"{regret:.4g}"
+    if regret is None:
+        r_txt = "unbounded" if verdict.get("shaped_unbounded") else "n/a"
+    else:
+        r_txt = f"{regret:.4g}"
     return RedFlag(
         "verify",
         variant,

@@ -300,7 +300,14 @@ def verify_variants(study: Study) -> dict[str, dict[str, Any]] | None:
 
 
 def _verdict(d: dict[str, Any]) -> dict[str, Any]:
-    keep = ("invariant", "potential_based", "identity_error", "regret", "action_sets_unchanged")
+    keep = (
+        "invariant",
+        "potential_based",
+        "identity_error",
+        "regret",
+        "action_sets_unchanged",
+        "shaped_unbounded",  # the regret is None (JSON has no inf) when this is True
+    )
     verdict = {k: d[k] for k in keep if k in d}
     verdict["changed_states"] = len(d.get("changed_states", []))
     verdict["cycles"] = len(d.get("cycles", []))

@@ -8,7 +8,6 @@ learning curve, training episodes averaged per step bin, learning-curve bands, a
 
 from __future__ import annotations
 
-import math
 import zlib
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
@@ -16,6 +15,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from rewardlab.jsonable import to_jsonable
 from rewardlab.study import stats
 from rewardlab.study.types import TRAIN_ENV, RunResult
 
@@ -28,7 +28,7 @@ TRAIN_BINS = 50
 #: evaluation curve (the divergence detector's minimum length).
 TRAIN_MIN_BINS = 16
 
-_K_FINAL_IQM, _K_FINAL_MEAN, _K_CURVE, _K_POI, _K_GEN = 0, 1, 2, 6, 10
+K_FINAL_IQM, K_FINAL_MEAN, K_CURVE, K_POI, K_GEN = 0, 1, 2, 6, 10
 
 
 # ---------------------------------------------------------------------------------------------
@@ -36,32 +36,12 @@ _K_FINAL_IQM, _K_FINAL_MEAN, _K_CURVE, _K_POI, _K_GEN = 0, 1, 2, 6, 10
 # ---------------------------------------------------------------------------------------------
 
 
-def _plain(x: Any) -> Any:
-    """JSON-ready copy: numpy types to Python, non-finite floats to None, tuples to lists."""
-    if isinstance(x, Mapping):
-        return {str(k): _plain(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_plain(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return [_plain(v) for v in x.tolist()]
-    if isinstance(x, (bool, np.bool_)):
-        return bool(x)
-    if isinstance(x, (int, np.integer)):
-        return int(x)
-    if isinstance(x, (float, np.floating)):
-        v = float(x)
-        return v if math.isfinite(v) else None
-    if x is None or isinstance(x, str):
-        return x
-    return str(x)
-
-
-def _est(e: stats.Estimate) -> dict[str, float | None]:
+def estimate_dict(e: stats.Estimate) -> dict[str, float | None]:
     point, (low, high) = e
-    return _plain({"point": point, "low": low, "high": high})
+    return to_jsonable({"point": point, "low": low, "high": high})
 
 
-def _rng(seed: int, variant: str, k: int) -> np.random.Generator:
+def variant_rng(seed: int, variant: str, k: int) -> np.random.Generator:
     return np.random.default_rng([int(seed), zlib.crc32(variant.encode("utf-8")), k])
 
 
@@ -70,7 +50,7 @@ def _rng(seed: int, variant: str, k: int) -> np.random.Generator:
 # ---------------------------------------------------------------------------------------------
 
 
-def _final(run: RunResult, env: str) -> float | None:
+def final_metric(run: RunResult, env: str) -> float | None:
     if env in run.final:
         return float(run.final[env].true_metric)
     if env == TRAIN_ENV and run.curve:
@@ -78,7 +58,7 @@ def _final(run: RunResult, env: str) -> float | None:
     return None
 
 
-def _curve_matrix(
+def curve_matrix(
     runs: Sequence[RunResult], get: Callable[[Any], float]
 ) -> tuple[list[int], FloatArray]:
     """Steps common to every run, and the ``(runs, steps)`` matrix of ``get(point)``."""
@@ -93,7 +73,7 @@ def _curve_matrix(
     return steps, mat
 
 
-def _train_bins(
+def train_bins(
     runs: Sequence[RunResult], getters: Mapping[str, Callable[[Mapping[str, Any]], Any]]
 ) -> dict[str, FloatArray] | None:
     """Training-episode series averaged per step bin within each run, then across runs.
@@ -137,13 +117,13 @@ def _train_bins(
     }
 
 
-def _binned_train(runs: Sequence[RunResult], key: str) -> FloatArray | None:
+def binned_train(runs: Sequence[RunResult], key: str) -> FloatArray | None:
     """Training-episode ``key`` averaged per step bin within each run, then across runs."""
-    out = _train_bins(runs, {key: lambda e: e.get(key)})
+    out = train_bins(runs, {key: lambda e: e.get(key)})
     return None if out is None else out[key]
 
 
-def _term_of(name: str) -> Callable[[Mapping[str, Any]], Any]:
+def term_of(name: str) -> Callable[[Mapping[str, Any]], Any]:
     def get(e: Mapping[str, Any]) -> Any:
         terms = e.get("term_returns")
         return terms.get(name) if isinstance(terms, Mapping) else None
@@ -151,12 +131,12 @@ def _term_of(name: str) -> Callable[[Mapping[str, Any]], Any]:
     return get
 
 
-def _band(
+def band(
     mat: FloatArray, seed: int, variant: str, k: int, n_boot: int, conf: float
 ) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for j, (name, metric) in enumerate((("iqm", stats.iqm), ("mean", stats.mean))):
-        rng = _rng(seed, variant, k + j)
+        rng = variant_rng(seed, variant, k + j)
         point, low, high = stats.curve_ci(mat, metric, rng=rng, n_boot=n_boot, confidence=conf)
         out[name], out[f"{name}_low"], out[f"{name}_high"] = point, low, high
     return out

@@ -58,8 +58,9 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from rewardlab._checks import check_gamma
+from rewardlab.checks import check_gamma
 from rewardlab.errors import ConfigError, RewardlabError
+from rewardlab.jsonable import to_jsonable
 from rewardlab.reward import Reward
 from rewardlab.study.envspec import EnvSpec, RunTask, VariantSpec
 from rewardlab.study.types import EvalSchedule, TrueMetric
@@ -205,7 +206,7 @@ class Study:
             "env": self.env.to_dict(),
             "variants": {
                 v.name: {
-                    "reward": _jsonable(v.reward),
+                    "reward": to_jsonable(v.reward),
                     "normalize": v.normalize,
                     "clip": None if v.clip is None else list(v.clip),
                 }
@@ -213,7 +214,7 @@ class Study:
             },
             "baseline": self.baseline,
             "trainer": self.trainer,
-            "hyperparams": _jsonable(self.hyperparams),
+            "hyperparams": to_jsonable(self.hyperparams),
             "seeds": list(self.seeds),
             "budget": self.budget,
             "evaluation": {
@@ -379,7 +380,7 @@ def _variant(name: Any, value: Any, source: str, path: str, base_dir: str | None
             f"{{type = 'return_scaling', gamma = 0.99}}, got {normalize!r}."
         )
     if clip is not None:
-        from rewardlab._checks import check_bounds
+        from rewardlab.checks import check_bounds
 
         clip = _wrap(lambda: check_bounds(tuple(clip), f"{path}.clip"), source, f"{path}.clip")
     spec = VariantSpec(
@@ -517,15 +518,3 @@ def _fingerprint(x: Any, base_dir: str | None) -> Any:
 
 
 _REF = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_][\w.]*$")
-
-
-def _jsonable(x: Any) -> Any:
-    if isinstance(x, Reward):
-        return repr(x)
-    if isinstance(x, Mapping):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, (str, int, float, bool)) or x is None:
-        return x
-    return repr(x)

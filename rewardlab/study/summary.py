@@ -69,27 +69,27 @@ from typing import Any
 import numpy as np
 
 from rewardlab.errors import InvalidParameterError
+from rewardlab.jsonable import to_jsonable
 from rewardlab.study import redflags, stats
 from rewardlab.study.findings import (
     GENERALIZATION_BOOTSTRAP_MIN,
     OSCILLATION_SIGNAL_KEY,
-    _findings,
-    _generalization,
+    generalization_findings,
+    variant_findings,
 )
 from rewardlab.study.series import (
-    _K_CURVE,
-    _K_FINAL_IQM,
-    _K_FINAL_MEAN,
-    _K_POI,
+    K_CURVE,
+    K_FINAL_IQM,
+    K_FINAL_MEAN,
+    K_POI,
     TRAIN_BINS,
     TRAIN_MIN_BINS,
     FloatArray,
-    _band,
-    _curve_matrix,
-    _est,
-    _final,
-    _plain,
-    _rng,
+    band,
+    curve_matrix,
+    estimate_dict,
+    final_metric,
+    variant_rng,
 )
 from rewardlab.study.types import LOOPS_ROLLOUT_KEY, TRAIN_ENV, RunResult
 
@@ -173,7 +173,7 @@ def _variant(
     """The variant's entry, and the arrays later steps need (finals, curves, detector inputs)."""
     finished = sorted((r for r in runs if r.status == "finished"), key=lambda r: r.seed)
     failed = [r for r in runs if r.status != "finished"]
-    scored = [(r, _final(r, TRAIN_ENV)) for r in finished]
+    scored = [(r, final_metric(r, TRAIN_ENV)) for r in finished]
     seeds = [r.seed for r, v in scored if v is not None]
     finals = np.array([v for _, v in scored if v is not None], dtype=np.float64)
     entry: dict[str, Any] = {
@@ -194,20 +194,20 @@ def _variant(
             "n": int(finals.size),
             "seeds": seeds,
             "scores": finals,
-            "iqm": _est(
+            "iqm": estimate_dict(
                 stats.stratified_bootstrap_ci(
                     finals,
                     stats.iqm,
-                    rng=_rng(seed, name, _K_FINAL_IQM),
+                    rng=variant_rng(seed, name, K_FINAL_IQM),
                     n_boot=n_boot,
                     confidence=conf,
                 )
             ),
-            "mean": _est(
+            "mean": estimate_dict(
                 stats.stratified_bootstrap_ci(
                     finals,
                     stats.mean,
-                    rng=_rng(seed, name, _K_FINAL_MEAN),
+                    rng=variant_rng(seed, name, K_FINAL_MEAN),
                     n_boot=n_boot,
                     confidence=conf,
                 )
@@ -223,18 +223,18 @@ def _variant(
     steps: list[int] = []
     curves: dict[str, FloatArray] = {}
     for key, get in getters.items():
-        steps, curves[key] = _curve_matrix(finished, get)
+        steps, curves[key] = curve_matrix(finished, get)
     if steps:
         entry["learning_curve"] = {
             "steps": steps,
             "n_runs": len(finished),
-            "true_metric": _band(curves["true_metric"], seed, name, _K_CURVE, n_boot, conf),
-            "proxy_return": _band(curves["proxy_return"], seed, name, _K_CURVE + 2, n_boot, conf),
+            "true_metric": band(curves["true_metric"], seed, name, K_CURVE, n_boot, conf),
+            "proxy_return": band(curves["proxy_return"], seed, name, K_CURVE + 2, n_boot, conf),
         }
-    gen, gen_findings = _generalization(finished, name, seed, n_boot, conf)
+    gen, gen_findings = generalization_findings(finished, name, seed, n_boot, conf)
     entry["generalization"] = gen
     task_term = _lookup(spec, "task_term")
-    found, picks = _findings(finished, curves, task_term, _true_is_env_return(spec))
+    found, picks = variant_findings(finished, curves, task_term, _true_is_env_return(spec))
     entry["findings"] = found[:1] + gen_findings + found[1:]
     arrays = {
         "finals": finals,
@@ -343,15 +343,15 @@ def summarize(
             est = stats.probability_of_improvement_ci(
                 a["finals"],
                 base,
-                rng=_rng(seed, name, _K_POI),
+                rng=variant_rng(seed, name, K_POI),
                 n_boot=n_boot,
                 confidence=confidence,
             )
-            v["probability_of_improvement"] = {**_est(est), "vs": baseline}
+            v["probability_of_improvement"] = {**estimate_dict(est), "vs": baseline}
         verdict = None if verify is None else verify.get(name)
-        v["verify"] = None if verdict is None else _plain(verdict)
+        v["verify"] = None if verdict is None else to_jsonable(verdict)
         diag = None if diagnose is None else diagnose.get(name)
-        v["diagnose"] = None if diag is None else _plain(diag)
+        v["diagnose"] = None if diag is None else to_jsonable(diag)
         flags = [
             redflags.low_success(name, a["finals"], is_rate=is_rate),
             redflags.high_variance(
@@ -404,7 +404,7 @@ def summarize(
         "verify": verify,
         "diagnose": diagnose,
     }
-    return dict(_plain(summary))
+    return dict(to_jsonable(summary))
 
 
 def _steps_to(v: dict[str, Any], a: dict[str, Any], best: dict[str, Any]) -> dict[str, Any]:

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from rewardlab._checks import check_finite, check_positive
+from rewardlab.checks import check_finite, check_positive
 from rewardlab.errors import EnvInterfaceError, InvalidParameterError
 from rewardlab.terms.base import Term, as_extractor
 from rewardlab.transition import Transition, as_float_array

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from rewardlab._checks import check_finite
+from rewardlab.checks import check_finite
 from rewardlab.errors import EnvInterfaceError, InvalidParameterError
 from rewardlab.terms.base import Term
 from rewardlab.transition import Transition, as_float_array

@@ -19,7 +19,7 @@ import argparse
 import json
 from typing import Any
 
-from rewardlab._cli_utils import key_value_pairs, load_tabular_mdp, resolve_cli_ref
+from rewardlab.cli_utils import key_value_pairs, load_tabular_mdp, resolve_cli_ref
 from rewardlab.errors import ConfigError
 
 __all__ = ["register", "run"]

@@ -18,6 +18,7 @@ import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
 from rewardlab.errors import ConvergenceError, InvalidParameterError
+from rewardlab.jsonable import to_jsonable
 from rewardlab.mdp.solvers import (
     optimal_action_sets,
     policy_evaluation,
@@ -25,7 +26,6 @@ from rewardlab.mdp.solvers import (
     value_iteration,
 )
 from rewardlab.mdp.tabular import TabularMDP
-from rewardlab.verify.invariance import _jsonable
 
 __all__ = ["HackabilityReport", "hackability"]
 
@@ -70,7 +70,7 @@ class HackabilityReport:
         """A JSON-serializable dict."""
         d = dict(self.__dict__)
         d["proxy_optimal_actions"] = self.proxy_optimal_actions.astype(int)
-        return dict(_jsonable(d))
+        return dict(to_jsonable(d))
 
     def summary(self) -> str:
         """A readable multi-line summary."""

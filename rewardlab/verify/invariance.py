@@ -21,10 +21,10 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.sparse.csgraph import connected_components
 
 from rewardlab.errors import ConvergenceError, InvalidParameterError, TermShapeError
+from rewardlab.jsonable import to_jsonable
 from rewardlab.mdp.solvers import (
     ValueIterationResult,
-    _argbest,
-    _value_iteration,
+    greedy_policy,
     optimal_action_sets,
     policy_model,
     progress_action_sets,
@@ -74,22 +74,6 @@ class Cycle:
     escape_per_step: float
 
 
-def _jsonable(x: Any) -> Any:
-    if isinstance(x, float):
-        return x if math.isfinite(x) else str(x)
-    if isinstance(x, (np.floating,)):
-        return _jsonable(float(x))
-    if isinstance(x, (np.integer,)):
-        return int(x)
-    if isinstance(x, np.ndarray):
-        return [_jsonable(v) for v in x.tolist()]
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    return x
-
-
 @dataclass(frozen=True)
 class InvarianceReport:
     """Result of :func:`invariance`.
@@ -136,8 +120,9 @@ class InvarianceReport:
     n_actions: int
 
     def to_dict(self) -> dict[str, Any]:
-        """A JSON-serializable dict (non-finite floats become the strings ``"inf"``/``"nan"``)."""
-        return _jsonable(
+        """A JSON-serializable dict (:func:`rewardlab.jsonable.to_jsonable`: non-finite floats
+        become ``None``; an unbounded shaped value is flagged by ``shaped_unbounded``)."""
+        return to_jsonable(
             {
                 "invariant": self.invariant,
                 "potential_based": self.potential_based,
@@ -372,8 +357,8 @@ def _cycles(
 
 def _solve(mdp: TabularMDP, epsilon: float, allow_divergence: bool) -> ValueIterationResult:
     if mdp.gamma == 1.0 and allow_divergence:
-        return _value_iteration(
-            mdp, epsilon, _GAMMA1_VERIFY_MAX_ITER, None, None, False, raise_on_cap=False
+        return value_iteration(
+            mdp, epsilon=epsilon, max_iter=_GAMMA1_VERIFY_MAX_ITER, raise_on_cap=False
         )
     return value_iteration(mdp, epsilon=epsilon)
 
@@ -471,9 +456,9 @@ def invariance(
         a_o = progress_action_sets(mdp, a_o)
         a_s = progress_action_sets(mdp, a_s)
     changed_mask = live & np.any(a_o != a_s, axis=1)
-    pi_o = _argbest(q_o, a_o, False)
+    pi_o = greedy_policy(q_o, a_o)
     states = np.arange(mdp.n_states)
-    pi_s = np.where(a_s[states, pi_o], pi_o, _argbest(q_s, a_s, False))
+    pi_s = np.where(a_s[states, pi_o], pi_o, greedy_policy(q_s, a_s))
     changes = [
         StateChange(
             state=int(x),

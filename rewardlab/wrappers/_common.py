@@ -1,4 +1,7 @@
-"""What the three reward wrappers share: building the pipeline, linting, and info keys."""
+"""What the three reward wrappers share: building the pipeline and linting.
+
+The info keys live in :mod:`rewardlab.wrappers.info_keys` (re-exported here for the wrappers).
+"""
 
 from __future__ import annotations
 
@@ -8,6 +11,7 @@ from typing import Any
 from rewardlab.errors import LintWarning
 from rewardlab.pipeline import RewardPipeline
 from rewardlab.reward import Reward
+from rewardlab.wrappers.info_keys import INFO_ENV, INFO_EPISODE_TERMS, INFO_RAW, INFO_TERMS
 
 __all__ = [
     "INFO_ENV",
@@ -17,11 +21,6 @@ __all__ = [
     "PipelineAccess",
     "build_pipeline",
 ]
-
-INFO_TERMS = "reward_terms"  # per step: {name: unweighted value}
-INFO_ENV = "reward_env"  # per step: the env's own reward
-INFO_RAW = "reward_raw"  # per step: the weighted total before normalization and clipping
-INFO_EPISODE_TERMS = "episode_reward_terms"  # at episode end: {name: sum over the episode}
 
 
 def build_pipeline(

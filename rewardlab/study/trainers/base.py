@@ -62,8 +62,8 @@ import gymnasium as gym
 
 from rewardlab.errors import ConfigError
 from rewardlab.study.types import TRAIN_ENV, EvalPoint, RunResult
-from rewardlab.wrappers._common import INFO_ENV, INFO_EPISODE_TERMS, INFO_RAW
 from rewardlab.wrappers.gym_env import RewardEnv
+from rewardlab.wrappers.info_keys import INFO_ENV, INFO_EPISODE_TERMS, INFO_RAW
 
 __all__ = [
     "BUILTIN_TRAINERS",
@@ -206,7 +206,7 @@ class FunctionTrainer:
             return failed_result(task, start)
 
     def _train(self, task: Any, start: float) -> RunResult:
-        from rewardlab._checks import check_bounds
+        from rewardlab.checks import check_bounds
         from rewardlab.study.trainers.evaluate import evaluate_policy
 
         variant = task.variant

@@ -31,7 +31,7 @@ from rewardlab.errors import EnvInterfaceError
 from rewardlab.reward import Reward
 from rewardlab.study.trainers.rng import stream_key
 from rewardlab.study.types import EpisodeRecord, EvalPoint
-from rewardlab.wrappers._common import INFO_ENV, INFO_EPISODE_TERMS, INFO_RAW
+from rewardlab.wrappers.info_keys import INFO_ENV, INFO_EPISODE_TERMS, INFO_RAW
 
 __all__ = ["MAX_EVAL_STEPS", "episode_seed", "evaluate_policy", "plain_info"]
 

@@ -43,7 +43,7 @@ import numpy as np
 from rewardlab.errors import ConfigError, require_extra
 from rewardlab.study.trainers.base import failed_result
 from rewardlab.study.types import TRAIN_ENV, EvalPoint, RunResult
-from rewardlab.wrappers._common import INFO_ENV, INFO_EPISODE_TERMS, INFO_RAW
+from rewardlab.wrappers.info_keys import INFO_ENV, INFO_EPISODE_TERMS, INFO_RAW
 
 __all__ = ["ALGORITHMS", "SB3Trainer"]
 
@@ -72,7 +72,7 @@ class SB3Trainer:
         from stable_baselines3.common.vec_env import DummyVecEnv
 
         import rewardlab as rl
-        from rewardlab._checks import check_bounds
+        from rewardlab.checks import check_bounds
         from rewardlab.study.trainers.evaluate import evaluate_policy
 
         torch.set_num_threads(1)  # type: ignore[attr-defined]

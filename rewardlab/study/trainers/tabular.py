@@ -75,7 +75,7 @@ from typing import Any
 
 import numpy as np
 
-from rewardlab._checks import check_bounds
+from rewardlab.checks import check_bounds
 from rewardlab.errors import ConfigError, InvalidParameterError
 from rewardlab.study.trainers.base import failed_result
 from rewardlab.study.trainers.rng import stream_key

@@ -253,9 +253,9 @@ class QLearningBatch:
         if self.engine != "numba":
             numpy_fn(*args(slice(0, n_runs)))
             return
-        from rewardlab.study.trainers import _tabular_numba
+        from rewardlab.study.trainers import tabular_numba
 
-        kernel = getattr(_tabular_numba, name)
+        kernel = getattr(tabular_numba, name)
         chunks = min(self.threads, n_runs)
         if chunks <= 1:
             kernel(*args(slice(0, n_runs)))

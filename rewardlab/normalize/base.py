@@ -5,8 +5,8 @@ from __future__ import annotations
 import math
 
 from rewardlab.errors import InvalidParameterError
-from rewardlab.normalize._validate import Clip, raise_nonfinite_stats
 from rewardlab.normalize.running_stats import RunningStats, merge
+from rewardlab.normalize.validate import Clip, raise_nonfinite_stats
 
 __all__ = ["StatsNormalizer"]
 

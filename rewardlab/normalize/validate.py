@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from rewardlab._checks import check_bounds
+from rewardlab.checks import check_bounds
 from rewardlab.errors import InvalidParameterError, NonFiniteRewardError, TermShapeError
 
 Clip = tuple[float, float] | None
