@@ -145,7 +145,7 @@ def common_gap(
 ) -> float:
     """``max_s |D_π − D_E|`` of the soft-optimal policy of ``reward`` (rewardlab's exact passes)."""
     _, _, pi = rl.irl.soft_value_iteration(mdp, reward=np.asarray(reward, float), horizon=horizon)
-    _, d = rl.irl.occupancy(mdp, pi)
+    _, d = rl.irl.visitation(mdp, pi)
     return float(np.max(np.abs(d - expert)))
 
 
@@ -205,7 +205,7 @@ def main() -> None:
     for name, (build, n_iter, lr) in CASES.items():
         mdp, reward, horizon = build()
         _, _, pi = rl.irl.soft_value_iteration(mdp, reward=reward, horizon=horizon)
-        _, expert = rl.irl.occupancy(mdp, pi)
+        _, expert = rl.irl.visitation(mdp, pi)
         file = tmp / f"{len(problems)}.npz"
         np.savez(file, T=mdp.dense_transitions(), initial=mdp.initial, reward=reward)
         problems[name] = {

@@ -27,4 +27,4 @@ env = rl.wrap(gym.make("FrozenLake-v1"), rl.Reward({"learned": res.term()}), lin
 obs, info = env.reset(seed=0)
 obs, r, terminated, truncated, info = env.step(1)
 print("learned reward of one step:", info["reward_terms"]["learned"])
-res.save("frozenlake_reward.npz")  # rl.irl.load_reward("frozenlake_reward.npz") -> a term
+res.save("frozenlake_reward.npz")  # rl.irl.load_reward_term("frozenlake_reward.npz") -> a term

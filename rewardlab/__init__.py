@@ -15,7 +15,7 @@ __all__: list[str] = ["__version__"]
 from rewardlab import terms  # noqa: I001
 from rewardlab import errors, shaping, templates, wrappers
 from rewardlab.config import load_reward, reward_from_dict
-from rewardlab.lint import Finding, LintReport, lint
+from rewardlab.lint import LintFinding, LintReport, lint
 from rewardlab.pipeline import RewardPipeline
 from rewardlab.reward import Reward
 from rewardlab.shaping import (
@@ -28,7 +28,7 @@ from rewardlab.transition import Transition
 from rewardlab.wrappers import PreviousActionObservation, wrap
 
 __all__ += [
-    "Finding",
+    "LintFinding",
     "LintReport",
     "NegativeDistance",
     "PotentialShaping",

@@ -1,8 +1,9 @@
 """The reward-pipeline linter: transforms and terms that change what is optimal.
 
 ``rl.lint(reward, learner_gamma=..., normalize=..., clip=...)`` returns a :class:`LintReport` of
-:class:`Finding` s, each with a code, a severity (``"error"``, ``"warning"``, ``"info"``), the term
-it concerns, an explanation and the fix.
+:class:`LintFinding` s, each with a code, a severity (``"error"``, ``"warning"``, ``"info"``), the
+term it concerns, an explanation and the fix. (A detector's result is the other kind of finding,
+:class:`rewardlab.detect.Finding`: an effect size and a significance on arrays.)
 
 | code | finding |
 |---|---|
@@ -40,13 +41,13 @@ from rewardlab.reward import Reward
 from rewardlab.shaping.potentials import TablePotential
 from rewardlab.terms.auxiliary import ProgressBonus
 
-__all__ = ["Finding", "LintReport", "lint"]
+__all__ = ["LintFinding", "LintReport", "lint"]
 
 _SEVERITY_RANK = {"info": 0, "warning": 1, "error": 2}
 
 
 @dataclass(frozen=True)
-class Finding:
+class LintFinding:
     """One linter finding.
 
     Attributes:
@@ -73,10 +74,10 @@ class Finding:
         return f"{self.code} {self.severity}{where}: {self.message} Fix: {self.fix}"
 
 
-class LintReport(Sequence[Finding]):
+class LintReport(Sequence[LintFinding]):
     """An ordered, read-only list of findings; ``str()`` gives one line per finding."""
 
-    def __init__(self, findings: Sequence[Finding]) -> None:
+    def __init__(self, findings: Sequence[LintFinding]) -> None:
         self._findings = tuple(findings)
 
     def __getitem__(self, i: Any) -> Any:
@@ -85,7 +86,7 @@ class LintReport(Sequence[Finding]):
     def __len__(self) -> int:
         return len(self._findings)
 
-    def __iter__(self) -> Iterator[Finding]:
+    def __iter__(self) -> Iterator[LintFinding]:
         return iter(self._findings)
 
     def at_least(self, severity: str) -> LintReport:
@@ -133,7 +134,7 @@ def lint(
         raise InvalidParameterError(f"rl.lint: expected an rl.Reward, got {reward!r}.")
     if learner_gamma is not None:
         learner_gamma = check_gamma(learner_gamma, "rl.lint learner_gamma")
-    findings: list[Finding] = []
+    findings: list[LintFinding] = []
     shaping = reward.shaping_terms()
     norm_clip = getattr(normalize, "clip", None)
     clips = [c for c in (norm_clip, clip) if c is not None]
@@ -141,7 +142,7 @@ def lint(
     if shaping and clips:
         where = "the normalizer's clip" if norm_clip is not None and clip is None else "clip"
         findings.append(
-            Finding(
+            LintFinding(
                 "RL001",
                 "warning",
                 ", ".join(shaping),
@@ -154,7 +155,7 @@ def lint(
         )
     if getattr(normalize, "subtracts_mean", False) and episodic:
         findings.append(
-            Finding(
+            LintFinding(
                 "RL002",
                 "warning",
                 None,
@@ -168,7 +169,7 @@ def lint(
     for name, term in shaping.items():
         if learner_gamma is not None and not math.isclose(term.gamma, learner_gamma):
             findings.append(
-                Finding(
+                LintFinding(
                     "RL003",
                     "error",
                     name,
@@ -183,7 +184,7 @@ def lint(
             nz = np.flatnonzero(pot.terminal & (pot.values != 0.0))
             if nz.size:
                 findings.append(
-                    Finding(
+                    LintFinding(
                         "RL007",
                         "info",
                         name,
@@ -198,7 +199,7 @@ def lint(
     if norm_gamma is not None and learner_gamma is not None:
         if not math.isclose(norm_gamma, learner_gamma):
             findings.append(
-                Finding(
+                LintFinding(
                     "RL004",
                     "warning",
                     None,
@@ -210,7 +211,7 @@ def lint(
             )
     if learner_gamma is None and (shaping or norm_gamma is not None):
         findings.append(
-            Finding(
+            LintFinding(
                 "RL009",
                 "info",
                 None,
@@ -222,7 +223,7 @@ def lint(
     for name, any_term in reward.items():
         if not any_term.markovian and not obs_has_prev_action:
             findings.append(
-                Finding(
+                LintFinding(
                     "RL005",
                     "warning",
                     name,
@@ -234,7 +235,7 @@ def lint(
             )
         if isinstance(any_term, ProgressBonus):
             findings.append(
-                Finding(
+                LintFinding(
                     "RL006",
                     "error",
                     name,
@@ -246,7 +247,7 @@ def lint(
             )
         if any_term.bounded is False and not clips:
             findings.append(
-                Finding(
+                LintFinding(
                     "RL008",
                     "warning",
                     name,

@@ -62,7 +62,7 @@ def test_soft_vi_and_occupancy_match_dense_reference(gamma: float) -> None:
     np.testing.assert_allclose(q, q_ref, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(pi, pi_ref, rtol=1e-12, atol=1e-12)
     d_ref, disc_ref = dense_occupancy(p, pi_ref, mdp.initial, gamma)
-    d, d_disc = rl.irl.occupancy(mdp, pi, horizon=h)
+    d, d_disc = rl.irl.visitation(mdp, pi, horizon=h)
     assert d is not None and d.shape == (h + 1, 5)
     np.testing.assert_allclose(d[0], mdp.initial)
     np.testing.assert_allclose(d, d_ref, atol=1e-12)
@@ -91,7 +91,7 @@ def test_infinite_horizon_against_dense_reference(gamma: float) -> None:
     assert v.shape == (5,) and q.shape == (5, 3) and pi.shape == (5, 3)
     # the soft Bellman fixed point
     np.testing.assert_allclose(v, logsumexp(r[:, None] + gamma * p @ v, axis=1), atol=1e-10)
-    d, d_disc = rl.irl.occupancy(mdp, pi)
+    d, d_disc = rl.irl.visitation(mdp, pi)
     assert d is None
     p_pi = np.einsum("sa,sak->sk", pi, p)
     ref = np.linalg.solve(np.eye(5) - gamma * p_pi.T, mdp.initial)
@@ -106,7 +106,7 @@ def test_infinite_horizon_against_dense_reference(gamma: float) -> None:
 def test_irl_from_exact_occupancy_recovers_expert_small_mdp(gamma: float) -> None:
     mdp, x, r, h = small_mdp(gamma)
     _, _, pi_e = rl.irl.soft_value_iteration(mdp, reward=r, horizon=h)
-    _, expert = rl.irl.occupancy(mdp, pi_e, horizon=h)
+    _, expert = rl.irl.visitation(mdp, pi_e, horizon=h)
     res = rl.irl.maxent(mdp, x, expert, horizon=h)
     assert res.converged, res.message
     # recompute independently: the soft-optimal policy of the learned reward
@@ -128,11 +128,11 @@ def test_irl_from_exact_occupancy_gridworld_with_terminal_states() -> None:
     truth = rl.irl.objective.effective_reward(mdp, true_r)
     for horizon in (15, None):
         _, _, pi_e = rl.irl.soft_value_iteration(mdp, reward=truth, horizon=horizon)
-        expert = rl.irl.occupancy(mdp, pi_e, horizon=horizon)
+        expert = rl.irl.visitation(mdp, pi_e, horizon=horizon)
         res = rl.irl.maxent(mdp, None, expert, horizon=horizon)
         assert res.converged and res.occupancy_gap <= 1e-3, res.message
         _, _, pi = rl.irl.soft_value_iteration(mdp, reward=res.effective_reward(), horizon=horizon)
-        _, d = rl.irl.occupancy(mdp, pi, horizon=horizon)
+        _, d = rl.irl.visitation(mdp, pi, horizon=horizon)
         live = ~mdp.terminal
         assert np.max(np.abs(d - expert.discounted)[live]) <= 1e-3
         # an absolute gap of 1e-4 leaves the reward of rarely visited states loose; fitted
@@ -153,7 +153,7 @@ def test_state_action_features_and_trajectory_method_agree_on_deterministic_grid
     d_sa = rl.irl.state_action_occupancy(mdp, pi_e, horizon=8)
     causal = rl.irl.maxent(mdp, rl.irl.onehot_features(mdp, per_action=True), d_sa, horizon=8)
     assert causal.converged and causal.reward.shape == (mdp.n_states, 4)
-    _, expert = rl.irl.occupancy(mdp, pi_e)
+    _, expert = rl.irl.visitation(mdp, pi_e)
     a = rl.irl.maxent(mdp, None, expert, horizon=8, method="causal")
     b = rl.irl.maxent(mdp, None, expert, horizon=8, method="trajectory")
     np.testing.assert_allclose(a.policy, b.policy, atol=1e-12)
@@ -168,13 +168,13 @@ def test_sampled_demonstrations_gap_shrinks_with_more_data() -> None:
     true_r = rl.irl.objective.effective_reward(mdp, 2.0 * goal)
     h = 12
     _, _, pi_e = rl.irl.soft_value_iteration(mdp, reward=true_r, horizon=h)
-    _, d_true = rl.irl.occupancy(mdp, pi_e, horizon=h)
+    _, d_true = rl.irl.visitation(mdp, pi_e, horizon=h)
     live = ~mdp.terminal
     gaps = []
     for n in (20, 200, 2000):
         demos = rl.irl.rollouts(mdp, pi_e, n, horizon=h, seed=7)
         res = rl.irl.maxent(mdp, None, demos, horizon=h, l2=1e-3)
-        _, d = rl.irl.occupancy(mdp, res.policy)
+        _, d = rl.irl.visitation(mdp, res.policy)
         gaps.append(float(np.max(np.abs(d - d_true)[live])))
     assert gaps[0] > gaps[1] > gaps[2], gaps
     assert gaps[2] < gaps[0] / 3, gaps
@@ -214,7 +214,7 @@ def test_objective_gradient_matches_finite_differences(
 def test_adam_and_lbfgs_reach_the_same_fit_and_history_is_recorded() -> None:
     mdp, x, r, h = small_mdp(0.9)
     _, _, pi_e = rl.irl.soft_value_iteration(mdp, reward=r, horizon=h)
-    _, expert = rl.irl.occupancy(mdp, pi_e, horizon=h)
+    _, expert = rl.irl.visitation(mdp, pi_e, horizon=h)
     adam = rl.irl.maxent(
         mdp, x, expert, horizon=h, optimizer="adam", learning_rate=0.05, max_iter=3000
     )
@@ -236,7 +236,7 @@ def test_mlp_reward_option() -> None:
     goal = np.zeros(mdp.n_states)
     goal[-1] = 1.0
     _, _, pi_e = rl.irl.soft_value_iteration(mdp, reward=goal, horizon=6)
-    _, expert = rl.irl.occupancy(mdp, pi_e)
+    _, expert = rl.irl.visitation(mdp, pi_e)
     x = rl.irl.onehot_features(mdp)
     res = rl.irl.maxent(
         mdp,

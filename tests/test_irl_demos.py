@@ -116,7 +116,7 @@ def test_rollouts_and_empirical_occupancy() -> None:
     demos = rl.irl.rollouts(mdp, policy, 50, horizon=10, seed=0)
     assert len(demos) == 50 and all(mdp.terminal[s[-1]] for s in demos.states)
     occ = demos.occupancy(mdp, 10)
-    exact = rl.irl.occupancy(mdp, policy, horizon=10)
+    exact = rl.irl.visitation(mdp, policy, horizon=10)
     # deterministic grid and policy: the empirical occupancy is exact, terminal mass included
     np.testing.assert_allclose(occ.state, exact.discounted, atol=1e-12)
     assert exact.per_step is not None

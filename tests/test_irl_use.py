@@ -54,13 +54,13 @@ def test_save_load_npz_npy_and_toml(frozen, tmp_path: Path) -> None:
     assert npz.suffix == ".npz"
     with np.load(npz, allow_pickle=False) as z:
         assert str(z["format"]) == rl.irl.term.FORMAT
-    np.testing.assert_allclose(rl.irl.load_reward(npz)(tr), want)
+    np.testing.assert_allclose(rl.irl.load_reward_term(npz)(tr), want)
     # features ⇒ reward: the same weights over a feature table, entry reward included
-    feat = rl.irl.load_reward(npz, features=np.eye(16))
+    feat = rl.irl.load_reward_term(npz, features=np.eye(16))
     assert isinstance(feat, FeatureReward) and feat.entry_reward
     np.testing.assert_allclose(feat(tr), want)
     npy = res.save_table(tmp_path / "table.npy")
-    np.testing.assert_allclose(rl.irl.load_reward(npy)(tr), want)
+    np.testing.assert_allclose(rl.irl.load_reward_term(npy)(tr), want)
     toml = tmp_path / "reward.toml"
     toml.write_text('[terms.learned]\ntype = "table_reward"\ntable = "table.npy"\n')
     reward = rl.load_reward(toml)
@@ -68,7 +68,7 @@ def test_save_load_npz_npy_and_toml(frozen, tmp_path: Path) -> None:
     np.testing.assert_allclose(total, want)
     np.savez(tmp_path / "other.npz", x=np.zeros(2))
     with pytest.raises(ConfigError, match="not a rewardlab reward file"):
-        rl.irl.load_reward(tmp_path / "other.npz")
+        rl.irl.load_reward_term(tmp_path / "other.npz")
 
 
 def test_feature_reward_over_observation_features() -> None:
@@ -127,7 +127,7 @@ def test_cli_learns_evaluates_and_writes(frozen, tmp_path: Path, capsys) -> None
     assert json.loads((out / "summary.json").read_text()) == summary
     reward = rl.load_reward(out / "reward.toml")
     assert list(reward) == ["learned"]
-    assert isinstance(rl.irl.load_reward(out / "reward.npz"), rl.terms.TableReward)
+    assert isinstance(rl.irl.load_reward_term(out / "reward.npz"), rl.terms.TableReward)
     bad = tmp_path / "bad.npz"
     np.savez(bad, states=np.array([0, 99]), actions=np.array([1]), lengths=np.array([1]))
     code = main(["irl", "--env", "FrozenLake-v1", "--demos", str(bad), "--out", str(out)])

@@ -10,14 +10,16 @@ partition function. The gradient is ``μ_π − μ_E``: the likelihood rises alo
 expectations minus learner feature expectations. A loss of "agent return − expert return"
 without the normalizer ``log Z`` is linear in ``r`` and unbounded below — not an objective.
 
-- Forward passes: :func:`soft_value_iteration` → ``V, Q, π``; :func:`occupancy` → ``D, D_disc``;
+- Forward passes: :func:`soft_value_iteration` (that of :mod:`rewardlab.mdp`) → ``V, Q, π``;
+  :func:`visitation` → ``D, D_disc`` (terminal states absorbing; :func:`rewardlab.mdp.occupancy`
+  drops the mass that reached them);
   :func:`state_action_occupancy`, :func:`feature_expectations`.
 - Learning: :func:`maxent` (L-BFGS or Adam, L2, linear or small MLP reward) → :class:`IRLResult`.
 - Demonstrations: :class:`Demonstrations` (arrays, ``.npz``, Minari), :func:`rollouts`.
 - Evaluation: :meth:`IRLResult.evaluate` → :class:`Evaluation` (EPIC distance, true returns of the
   learned-optimal, learned-soft, expert and optimal policies, gaps, a learning curve).
 - Use: :meth:`IRLResult.term` (a :class:`~rewardlab.terms.TableReward` or
-  :class:`FeatureReward`), :meth:`IRLResult.save` / :func:`load_reward`,
+  :class:`FeatureReward`), :meth:`IRLResult.save` / :func:`load_reward_term`,
   :meth:`IRLResult.save_table` (``.npy`` for a TOML ``table_reward``).
 - CLI: ``rewardlab irl --env FrozenLake-v1 --demos demos.npz --out DIR``.
 
@@ -38,16 +40,15 @@ from __future__ import annotations
 from rewardlab.irl.demos import Demonstrations, ExpertOccupancy, rollouts
 from rewardlab.irl.evaluate import Evaluation, evaluate
 from rewardlab.irl.forward import (
-    SoftValues,
     Visitation,
     feature_expectations,
-    occupancy,
     soft_value_iteration,
     state_action_occupancy,
+    visitation,
 )
 from rewardlab.irl.maxent import maxent, onehot_features
 from rewardlab.irl.result import IRLResult, TrainingHistory
-from rewardlab.irl.term import FeatureReward, load_reward, save_reward
+from rewardlab.irl.term import FeatureReward, load_reward_term, save_reward_term
 
 __all__ = [
     "Demonstrations",
@@ -55,17 +56,37 @@ __all__ = [
     "ExpertOccupancy",
     "FeatureReward",
     "IRLResult",
-    "SoftValues",
     "TrainingHistory",
     "Visitation",
     "evaluate",
     "feature_expectations",
-    "load_reward",
+    "load_reward_term",
     "maxent",
-    "occupancy",
     "onehot_features",
     "rollouts",
-    "save_reward",
+    "save_reward_term",
     "soft_value_iteration",
     "state_action_occupancy",
+    "visitation",
 ]
+
+# Names before 0.2 (see CHANGELOG.md); each warns once and forwards to the new name.
+_RENAMED = {
+    "occupancy": "visitation",
+    "load_reward": "load_reward_term",
+    "save_reward": "save_reward_term",
+}
+
+
+def __getattr__(name: str) -> object:
+    if name in _RENAMED:
+        import warnings
+
+        new = _RENAMED[name]
+        warnings.warn(
+            f"rewardlab.irl.{name} is renamed rewardlab.irl.{new}; the old name will be removed.",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        return globals()[new]
+    raise AttributeError(f"module 'rewardlab.irl' has no attribute {name!r}")

@@ -12,10 +12,11 @@ Usage::
 ``lengths`` (:class:`rewardlab.irl.Demonstrations`). ``--features`` is ``onehot`` (states),
 ``onehot-sa`` (state–action pairs) or a ``.npy`` array ``(S, F)`` / ``(S, A, F)``.
 
-``--out DIR`` receives ``reward.npz`` (:func:`rewardlab.irl.load_reward`), ``reward_table.npy``
-and ``reward.toml`` (a reward config with the table as a ``table_reward`` term), ``summary.json``
-(convergence and the evaluation against the env's reward) and, with the ``report`` extra,
-``learning_curve.png``. Exit code 0 when the convergence rule was met, 1 when not, 2 on bad input.
+``--out DIR`` receives ``reward.npz`` (:func:`rewardlab.irl.load_reward_term`),
+``reward_table.npy`` and ``reward.toml`` (a reward config with the table as a ``table_reward``
+term), ``summary.json`` (convergence and the evaluation against the env's reward) and, with the
+``report`` extra, ``learning_curve.png``. Exit code 0 when the convergence rule was met, 1 when
+not, 2 on bad input.
 """
 
 from __future__ import annotations

@@ -18,6 +18,9 @@ inconsistent with soft value iteration. ``horizon=None`` is the discounted infin
 (γ < 1): ``V, Q, π`` have no time axis and ``D_disc = Σ_{t≥0} γ^t D[t]`` solves
 ``(I − γ P_πᵀ) D_disc = μ₀``.
 
+:func:`soft_value_iteration` is :func:`rewardlab.mdp.soft_value_iteration` (one implementation;
+its result unpacks as ``V, Q, π``).
+
 Terminal states end the episode: their reward and soft value are 0 and their policy row is
 uniform (unused). Transitions keep them absorbing, so every ``D[t]`` sums to 1 and
 ``Σ_s D_disc(s) = (1 − γ^H)/(1 − γ)`` (``H`` at γ = 1; ``1/(1 − γ)`` for the infinite horizon).
@@ -32,37 +35,22 @@ from numpy.typing import ArrayLike, NDArray
 
 from rewardlab.errors import InvalidParameterError
 from rewardlab.irl.kernel import Dynamics
-from rewardlab.mdp import soft as _soft
+from rewardlab.mdp.soft import soft_value_iteration
 from rewardlab.mdp.tabular import TabularMDP
 
 __all__ = [
-    "SoftValues",
     "Visitation",
     "feature_expectations",
-    "occupancy",
     "soft_value_iteration",
     "state_action_occupancy",
+    "visitation",
 ]
 
 FloatArray = NDArray[np.float64]
 
 
-class SoftValues(NamedTuple):
-    """``V, Q, π`` of :func:`soft_value_iteration` (unpacks as a 3-tuple).
-
-    Attributes:
-        values: ``V`` — ``(H, S)``, or ``(S,)`` for the infinite horizon.
-        q: ``Q`` — ``(H, S, A)`` or ``(S, A)``.
-        policy: ``π(a|s) = exp(Q − V)`` — ``(H, S, A)`` or ``(S, A)``.
-    """
-
-    values: FloatArray
-    q: FloatArray
-    policy: FloatArray
-
-
 class Visitation(NamedTuple):
-    """``D, D_disc`` of :func:`occupancy` (unpacks as a 2-tuple).
+    """``D, D_disc`` of :func:`visitation` (unpacks as a 2-tuple).
 
     Attributes:
         per_step: ``D`` — ``(H+1, S)`` with ``D[0] = μ₀``; ``None`` for the infinite horizon.
@@ -71,47 +59,6 @@ class Visitation(NamedTuple):
 
     per_step: FloatArray | None
     discounted: FloatArray
-
-
-def soft_value_iteration(
-    mdp: TabularMDP,
-    reward: ArrayLike | None = None,
-    *,
-    horizon: int | None = None,
-    temperature: float = 1.0,
-    epsilon: float = 1e-8,
-    max_iter: int | None = None,
-) -> SoftValues:
-    """Soft (maximum-causal-entropy) value iteration; returns ``V, Q, π`` (see the module doc).
-
-    A thin wrapper of :func:`rewardlab.mdp.soft_value_iteration`, which also reports the number
-    of backups and an error bound.
-
-    Args:
-        mdp: the MDP (transitions, γ, terminal states).
-        reward: ``(S,)`` state reward or ``(S, A)``; ``None`` uses the MDP's ``r(s, a)``.
-        horizon: ``H >= 1``, or ``None`` for the discounted infinite horizon (γ < 1).
-        temperature: τ > 0 in ``V = τ·logsumexp(Q/τ)`` (1: maximum causal entropy).
-        epsilon: infinite horizon: ``‖V − V*‖∞ ≤ ε``.
-        max_iter: infinite horizon: cap on backups.
-
-    Example:
-        >>> import numpy as np
-        >>> from rewardlab.mdp import TabularMDP
-        >>> P = np.zeros((1, 2, 1)); P[0, :, 0] = 1.0   # one state, two actions
-        >>> V, Q, pi = soft_value_iteration(TabularMDP(P, [[0.0, 0.0]], 0.5), horizon=2)
-        >>> np.round(V[:, 0], 6).tolist(), V.shape, pi.shape   # log 2·(1 + γ), log 2
-        ([1.039721, 0.693147], (2, 1), (2, 1, 2))
-    """
-    res = _soft.soft_value_iteration(
-        mdp,
-        reward,
-        horizon=horizon,
-        temperature=temperature,
-        epsilon=epsilon,
-        max_iter=max_iter,
-    )
-    return SoftValues(res.values, res.q, res.policy)
 
 
 def policy_table(mdp: TabularMDP, policy: ArrayLike, where: str) -> FloatArray:
@@ -176,7 +123,7 @@ def _resolve(
     return pi, horizon, mu
 
 
-def occupancy(
+def visitation(
     mdp: TabularMDP,
     policy: ArrayLike,
     *,
@@ -194,20 +141,21 @@ def occupancy(
         initial: start distribution ``μ₀`` (default ``mdp.initial``).
 
     Note:
-        Unlike :func:`rewardlab.mdp.occupancy`, which drops the mass that reached a terminal state,
-        ``D`` keeps it there (terminal states are absorbing), so each row of ``D`` sums to 1 — the
-        recursion exactly as written in the module doc. Both agree on non-terminal states.
+        Unlike :func:`rewardlab.mdp.occupancy`, which drops the mass that reached a terminal state
+        (its "occupancy" counts live visits only), ``D`` keeps it there (terminal states are
+        absorbing), so each row of ``D`` sums to 1 — the recursion exactly as written in the
+        module doc; hence the different name. Both agree on non-terminal states.
 
     Example:
         >>> import numpy as np
         >>> from rewardlab.mdp import TabularMDP
         >>> P = np.zeros((2, 1, 2)); P[:, 0, 1] = 1.0   # state 0 -> state 1 -> state 1
         >>> mdp = TabularMDP(P, np.zeros((2, 1)), 0.5, initial=[1.0, 0.0])
-        >>> D, D_disc = occupancy(mdp, np.zeros(2, int), horizon=2)
+        >>> D, D_disc = visitation(mdp, np.zeros(2, int), horizon=2)
         >>> D.tolist(), D_disc.tolist()                # D_disc = D[0] + 0.5·D[1]
         ([[1.0, 0.0], [0.0, 1.0], [0.0, 1.0]], [1.0, 0.5])
     """
-    pi, h, mu = _resolve(mdp, policy, horizon, initial, "occupancy")
+    pi, h, mu = _resolve(mdp, policy, horizon, initial, "visitation")
     dyn = Dynamics(mdp)
     if h is None:
         return Visitation(None, dyn.visitation_infinite(pi, mu))
@@ -222,7 +170,7 @@ def state_action_occupancy(
     horizon: int | None = None,
     initial: ArrayLike | None = None,
 ) -> FloatArray:
-    """``Σ_{t<H} γ^t D[t](s)·π[t](a|s)`` as ``(S, A)``; arguments as :func:`occupancy`.
+    """``Σ_{t<H} γ^t D[t](s)·π[t](a|s)`` as ``(S, A)``; arguments as :func:`visitation`.
 
     The expected discounted return of the policy is ``Σ_{s,a} occupancy(s,a)·r(s,a)``.
 
@@ -267,7 +215,7 @@ def feature_expectations(
     n_s, n_a = mdp.n_states, mdp.n_actions
     live = ~mdp.terminal
     if x.ndim == 2 and x.shape[0] == n_s:
-        _, d_disc = occupancy(mdp, policy, horizon=horizon, initial=initial)
+        _, d_disc = visitation(mdp, policy, horizon=horizon, initial=initial)
         return np.asarray((d_disc * live) @ x)
     if x.ndim == 3 and x.shape[:2] == (n_s, n_a):
         d_sa = state_action_occupancy(mdp, policy, horizon=horizon, initial=initial)

@@ -97,7 +97,7 @@ def _arrivals_from_state(mdp: TabularMDP, d: FloatArray, horizon: int | None) ->
     if horizon is not None or g <= 0.0:
         raise InvalidParameterError(
             "maxent: with terminal states, a state occupancy (S,) does not say how often each "
-            "terminal state is entered; pass the (D, D_disc) of rl.irl.occupancy, a state-action "
+            "terminal state is entered; pass the (D, D_disc) of rl.irl.visitation, a state-action "
             "occupancy (S, A) or trajectories."
         )
     return (d - mdp.initial) / g - d
@@ -158,7 +158,7 @@ def _expert(
         raise InvalidParameterError(
             f"maxent: the expert occupancy sums to {total:.6g}, but every policy's discounted "
             f"occupancy sums to {want:.6g} here (horizon={horizon}, gamma={mdp.gamma}). Pass "
-            "D_disc = Σ_{t<H} γ^t D[t] as returned by rl.irl.occupancy (terminal states "
+            "D_disc = Σ_{t<H} γ^t D[t] as returned by rl.irl.visitation (terminal states "
             "included, without the final row D[H])."
         )
     if not term.any():
@@ -244,7 +244,7 @@ def maxent(
             means one-hot states (:func:`onehot_features`).
         demos: :class:`~rewardlab.irl.Demonstrations`, a ``.npz`` path, a sequence of
             ``(states, actions)`` pairs, or the expert's discounted occupancy: ``(S,)`` states,
-            ``(S, A)`` state–action, or the ``(D, D_disc)`` of :func:`rewardlab.irl.occupancy`.
+            ``(S, A)`` state–action, or the ``(D, D_disc)`` of :func:`rewardlab.irl.visitation`.
         horizon: ``H`` (finite) or ``None`` (discounted infinite horizon, γ < 1).
         method: ``"causal"`` — maximum causal entropy (Ziebart 2010), any dynamics;
             ``"trajectory"`` — maximum entropy over trajectories (Ziebart 2008),
@@ -285,7 +285,7 @@ def maxent(
         >>> mdp = rl.mdp.gridworld(["S..", "...", "..G"], gamma=1.0, terminal_cells="")
         >>> true_r = np.zeros(mdp.n_states); true_r[-1] = 1.0
         >>> _, _, pi = rl.irl.soft_value_iteration(mdp, reward=true_r, horizon=6)
-        >>> _, expert = rl.irl.occupancy(mdp, pi)
+        >>> _, expert = rl.irl.visitation(mdp, pi)
         >>> res = rl.irl.maxent(mdp, None, expert, horizon=6)
         >>> res.converged, bool(res.occupancy_gap <= 1e-4)
         (True, True)

@@ -182,10 +182,10 @@ class IRLResult:
         )
 
     def save(self, path: str | Path) -> Path:
-        """Write the learned reward to ``.npz`` (no pickles); :func:`load_reward` reads it."""
-        from rewardlab.irl.term import save_reward
+        """Write the learned reward to ``.npz`` (no pickles); :func:`load_reward_term` reads it."""
+        from rewardlab.irl.term import save_reward_term
 
-        return save_reward(path, self)
+        return save_reward_term(path, self)
 
     def save_table(self, path: str | Path) -> Path:
         """Write :meth:`reward_table` as ``.npy``, usable as a ``table_reward`` in a TOML config."""

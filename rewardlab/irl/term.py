@@ -6,10 +6,11 @@
   MLP to features computed from the observation, so the reward carries over to observations that
   are not state indices (and, with informative features, to unseen states).
 
-Files: :func:`save_reward` writes a ``.npz`` of plain arrays (read back with
+Files: :func:`save_reward_term` writes a ``.npz`` of plain arrays (read back with
 ``allow_pickle=False``; no code is ever unpickled) holding the reward table, the weights or MLP
-layers and the features; :func:`load_reward` returns the term. ``IRLResult.save_table`` writes a
-``.npy`` table for the TOML config's ``table_reward`` type.
+layers and the features; :func:`load_reward_term` returns the term (``rl.load_reward`` reads a
+whole reward config instead). ``IRLResult.save_table`` writes a ``.npy`` table for the TOML
+config's ``table_reward`` type.
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ from rewardlab.transition import Transition
 if TYPE_CHECKING:
     from rewardlab.irl.result import IRLResult
 
-__all__ = ["FORMAT", "FeatureReward", "load_reward", "mlp_forward", "save_reward"]
+__all__ = ["FORMAT", "FeatureReward", "load_reward_term", "mlp_forward", "save_reward_term"]
 
 FloatArray = NDArray[np.float64]
 Layers = tuple[tuple[FloatArray, FloatArray], ...]
@@ -241,7 +242,7 @@ class FeatureReward(Term):
         }
 
 
-def save_reward(path: str | Path, reward: IRLResult | FeatureReward) -> Path:
+def save_reward_term(path: str | Path, reward: IRLResult | FeatureReward) -> Path:
     """Write a learned reward (an :class:`IRLResult` or a :class:`FeatureReward`) to ``.npz``.
 
     Entries: ``format``, ``kind`` (``"linear"`` or ``"mlp"``), ``table`` (from a result: its
@@ -268,7 +269,8 @@ def save_reward(path: str | Path, reward: IRLResult | FeatureReward) -> Path:
         weights, mlp = reward.weights, reward.mlp
     else:
         raise InvalidParameterError(
-            f"save_reward: expected an IRLResult or a FeatureReward, got {type(reward).__name__}."
+            "save_reward_term: expected an IRLResult or a FeatureReward, got "
+            f"{type(reward).__name__}."
         )
     if weights is not None:
         data["kind"] = np.str_("linear")
@@ -284,13 +286,13 @@ def save_reward(path: str | Path, reward: IRLResult | FeatureReward) -> Path:
     return p if p.suffix == ".npz" else p.with_name(p.name + ".npz")
 
 
-def load_reward(
+def load_reward_term(
     path: str | Path,
     *,
     features: Callable[..., Any] | ArrayLike | None = None,
     index: Callable[[Any], Any] | None = None,
 ) -> Term:
-    """Read a reward written by :func:`save_reward` (or a ``.npy`` table) as a reward term.
+    """Read a reward written by :func:`save_reward_term` (or a ``.npy`` table) as a reward term.
 
     Without ``features``: the stored reward table as a :class:`~rewardlab.terms.TableReward`
     (``index`` maps observations to state indices), or, when the file has no table, a
@@ -299,7 +301,7 @@ def load_reward(
     """
     p = Path(path)
     if not p.is_file():
-        raise ConfigError(f"load_reward: file {str(p)!r} does not exist.")
+        raise ConfigError(f"load_reward_term: file {str(p)!r} does not exist.")
     try:
         loaded = np.load(p, allow_pickle=False)
         table: FloatArray | None = None
@@ -311,18 +313,18 @@ def load_reward(
                 data = {k: np.asarray(z[k]) for k in z.files}
     except ValueError as exc:
         raise ConfigError(
-            f"load_reward: {p} cannot be read without unpickling ({exc}); reward files hold "
+            f"load_reward_term: {p} cannot be read without unpickling ({exc}); reward files hold "
             "plain arrays only."
         ) from exc
     except (OSError, zipfile.BadZipFile) as exc:
-        raise ConfigError(f"load_reward: {p} is not a .npy/.npz file ({exc}).") from exc
+        raise ConfigError(f"load_reward_term: {p} is not a .npy/.npz file ({exc}).") from exc
     if table is not None:
         return TableReward(table, index=index)
     if str(data.get("format", "")) != FORMAT:
         raise ConfigError(
-            f"load_reward: {p} is not a rewardlab reward file (format entry "
+            f"load_reward_term: {p} is not a rewardlab reward file (format entry "
             f"{str(data.get('format'))!r}, expected {FORMAT!r}); write it with "
-            "rewardlab.irl.save_reward or IRLResult.save."
+            "rewardlab.irl.save_reward_term or IRLResult.save."
         )
     uses_action = bool(data.get("uses_action", False))
     entry = bool(data.get("entry_reward", False))
@@ -335,13 +337,13 @@ def load_reward(
         n = sum(1 for k in data if k.startswith("mlp_W"))
         mlp = tuple((data[f"mlp_W{i}"], data[f"mlp_b{i}"]) for i in range(n))
     else:
-        raise ConfigError(f"load_reward: {p} has kind {kind!r}; expected 'linear' or 'mlp'.")
+        raise ConfigError(f"load_reward_term: {p} has kind {kind!r}; expected 'linear' or 'mlp'.")
     if features is None:
         if "table" in data:
             return TableReward(data["table"], index=index)
         if "features" not in data:
             raise ConfigError(
-                f"load_reward: {p} stores no reward table and no feature table; pass "
+                f"load_reward_term: {p} stores no reward table and no feature table; pass "
                 "features=fn(obs) -> (N, F)."
             )
         features = data["features"]

@@ -6,6 +6,7 @@ These are the forward passes of maximum-(causal-)entropy IRL (Ziebart et al. 200
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,7 +27,7 @@ FloatArray = NDArray[np.float64]
 
 @dataclass(frozen=True)
 class SoftValueResult:
-    """Result of :func:`soft_value_iteration`.
+    """Result of :func:`soft_value_iteration`; unpacks as ``V, Q, π``.
 
     Attributes:
         values: ``V`` — ``(H, S)`` for a finite horizon ``H``, ``(S,)`` for the infinite horizon.
@@ -44,10 +45,14 @@ class SoftValueResult:
     iterations: int
     error_bound: float
 
+    def __iter__(self) -> Iterator[FloatArray]:
+        """Unpacks as ``V, Q, π = soft_value_iteration(...)``."""
+        return iter((self.values, self.q, self.policy))
+
 
 @dataclass(frozen=True)
 class Occupancy:
-    """Result of :func:`occupancy`.
+    """Result of :func:`occupancy` (terminal mass leaves; see :func:`rewardlab.irl.visitation`).
 
     Attributes:
         state: discounted state visitation ``Σ_t γ^t D_t(s)`` over non-terminal states, ``(S,)``.
@@ -222,7 +227,9 @@ def occupancy(
         A terminal state ends the episode: the mass arriving there is recorded in
         ``terminal_arrival`` and leaves the process, and no action is taken there, so ``state``
         and ``state_action`` are 0 at terminal states. Without terminal states this is exactly the
-        recursion above.
+        recursion above. :func:`rewardlab.irl.visitation` is the other convention (terminal states
+        absorbing, each ``D[t]`` sums to 1) that MaxEnt IRL's recursion is written in; both agree
+        on non-terminal states.
 
     Example:
         >>> import numpy as np
