@@ -11,9 +11,7 @@ __version__ = "0.1.0"
 __all__: list[str] = ["__version__"]
 
 # --- core: terms, shaping, composition, wrappers, linter, config ---
-# terms first: the shaping modules build on rewardlab.terms.base
-from rewardlab import terms  # noqa: I001
-from rewardlab import errors, shaping, templates, wrappers
+from rewardlab import errors, shaping, templates, terms, wrappers
 from rewardlab.config import load_reward, reward_from_dict
 from rewardlab.lint import LintFinding, LintReport, lint
 from rewardlab.pipeline import RewardPipeline

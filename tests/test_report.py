@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from rewardlab.report import formatting as fmt
+import rewardlab.report.formatting as fmt
 from rewardlab.report import render_html, terminal_table, write_report
 from rewardlab.report.html import SECTIONS
 from rewardlab.study.summary import summarize

@@ -16,8 +16,8 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+import rewardlab.report.formatting as fmt
 from rewardlab.jsonable import to_jsonable
-from rewardlab.report import formatting as fmt
 
 __all__ = ["REPORT_NAME", "SECTIONS", "SUMMARY_NAME", "render_html", "write_report"]
 

@@ -11,7 +11,7 @@ import shutil
 from collections.abc import Mapping
 from typing import Any
 
-from rewardlab.report import formatting as fmt
+import rewardlab.report.formatting as fmt
 
 __all__ = ["terminal_table"]
 

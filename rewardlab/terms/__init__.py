@@ -4,7 +4,6 @@
 |---|---|
 | ``EnvReward`` | the env's own reward |
 | ``SuccessBonus`` | ``bonus · 1[success]`` from an ``info`` key or a predicate |
-| ``PotentialShaping`` | ``γ·Φ(s') − Φ(s)``, Φ(terminal) = 0 (also ``rl.PotentialShaping``) |
 | ``ActionCost`` | ``−scale · ‖a‖²`` |
 | ``ActionSmoothness`` | ``−scale · ‖a_t − a_{t−1}‖²`` (non-Markovian) |
 | ``SafetyPenalty`` | ``−scale · max(0, margin − clearance)`` |
@@ -13,10 +12,13 @@
 | ``AliveBonus`` | ``bonus · 1[healthy]`` |
 | ``TableReward`` | ``R[s]``, ``R[s, a]`` or ``R[s, a, s']`` |
 | ``ProgressBonus`` | ``bonus · 1[d(s') < d(s)]`` — NOT potential-based (hackable) |
+
+Potential-based shaping ``γ·Φ(s') − Φ(s)`` is a term too, in its own room:
+:class:`rewardlab.shaping.PotentialShaping` (also ``rl.PotentialShaping``). ``shaping`` builds on
+``terms`` (it imports :mod:`rewardlab.terms.base`), never the reverse, so the two packages import
+in any order.
 """
 
-# Last: shaping modules import rewardlab.terms.base, which must be loaded first.
-from rewardlab.shaping.potential_shaping import PotentialShaping
 from rewardlab.terms.auxiliary import (
     ActionCost,
     ActionSmoothness,
@@ -36,7 +38,6 @@ __all__ = [
     "EnvReward",
     "ForwardProgress",
     "FunctionTerm",
-    "PotentialShaping",
     "ProgressBonus",
     "RegionPenalty",
     "SafetyPenalty",
@@ -44,3 +45,21 @@ __all__ = [
     "TableReward",
     "Term",
 ]
+
+
+def __getattr__(name: str) -> object:
+    # rewardlab.terms.PotentialShaping before 0.2 (CHANGELOG.md): imported on first use, so that
+    # importing rewardlab.terms never imports rewardlab.shaping.
+    if name == "PotentialShaping":
+        import warnings
+
+        from rewardlab.shaping import PotentialShaping
+
+        warnings.warn(
+            "rewardlab.terms.PotentialShaping moved to rewardlab.shaping.PotentialShaping "
+            "(also rl.PotentialShaping).",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        return PotentialShaping
+    raise AttributeError(f"module 'rewardlab.terms' has no attribute {name!r}")
