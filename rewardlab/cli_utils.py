@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import os
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -45,7 +44,7 @@ def key_value_pairs(items: list[str] | None, flag: str, prog: str) -> dict[str, 
 
 
 def resolve_cli_ref(spec: str, flag: str, prog: str) -> Any:
-    """Load a ``.npy`` file or import ``module:attr`` (the current directory is on the path)."""
+    """Load a ``.npy`` file or import ``module:attr`` (searched in the current directory first)."""
     from rewardlab.config import resolve_ref
 
     if spec.endswith(".npy"):
@@ -58,10 +57,7 @@ def resolve_cli_ref(spec: str, flag: str, prog: str) -> Any:
             f"{prog}: {flag} must be 'module:attr' or a .npy file, got {spec!r}. "
             "Example: my_shaping:phi"
         )
-    cwd = os.getcwd()
-    if cwd not in sys.path:
-        sys.path.insert(0, cwd)
-    return resolve_ref(spec, f"{prog}: {flag} ")
+    return resolve_ref(spec, f"{prog}: {flag} ", base_dir=os.getcwd())
 
 
 def load_tabular_mdp(

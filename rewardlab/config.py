@@ -49,7 +49,9 @@ from __future__ import annotations
 import importlib
 import inspect
 import re
-from collections.abc import Mapping
+import sys
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -80,7 +82,7 @@ from rewardlab.terms import (
     Term,
 )
 
-__all__ = ["TERM_TYPES", "load_reward", "resolve_ref", "reward_from_dict"]
+__all__ = ["TERM_TYPES", "import_path", "load_reward", "resolve_ref", "reward_from_dict"]
 
 TERM_TYPES: dict[str, type[Term]] = {
     "env_reward": EnvReward,
@@ -108,8 +110,37 @@ _ARRAY_FILE_PARAMS = {"table", "values"}
 _REF = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_][\w.]*$")
 
 
-def resolve_ref(ref: str, where: str = "") -> Any:
+@contextmanager
+def import_path(*dirs: str | Path | None) -> Iterator[None]:
+    """Put ``dirs`` first on ``sys.path`` for the ``with`` block only, then restore it exactly.
+
+    This is how rewardlab imports user modules named by ``"module:attr"`` next to a reward or
+    study file: never by editing ``sys.path`` for good. ``None`` entries are ignored. A module
+    imported inside the block stays imported (in ``sys.modules``) afterwards, as any import does.
+
+    Example:
+        >>> import sys
+        >>> before = list(sys.path)
+        >>> with import_path("/tmp/somewhere"):
+        ...     sys.path[0]
+        '/tmp/somewhere'
+        >>> sys.path == before
+        True
+    """
+    saved = list(sys.path)
+    extra = [str(Path(d).resolve()) for d in dirs if d is not None]
+    sys.path[:0] = [d for d in extra if d not in sys.path[: len(extra)]]
+    try:
+        yield
+    finally:
+        sys.path[:] = saved
+
+
+def resolve_ref(ref: str, where: str = "", base_dir: str | Path | None = None) -> Any:
     """Import ``"package.module:attr"`` (``attr`` may be dotted) and return the object.
+
+    ``base_dir`` (the directory of the reward or study file that names ``ref``) is searched
+    first, for this import only (:func:`import_path`).
 
     Example:
         >>> resolve_ref("math:pi")
@@ -119,11 +150,13 @@ def resolve_ref(ref: str, where: str = "") -> Any:
         raise ConfigError(f"{where}expected a reference 'package.module:attr', got {ref!r}.")
     module_name, attr = ref.split(":", 1)
     try:
-        obj: Any = importlib.import_module(module_name)
+        with import_path(base_dir):
+            obj: Any = importlib.import_module(module_name)
     except ImportError as exc:
+        near = "" if base_dir is None else f" (searched {str(base_dir)!r} first)"
         raise ConfigError(
-            f"{where}cannot import module {module_name!r} of {ref!r}: {exc}. Is the package "
-            "installed and on sys.path?"
+            f"{where}cannot import module {module_name!r} of {ref!r}{near}: {exc}. Is the "
+            "package installed, or the module next to the file that names it?"
         ) from exc
     for part in attr.split("."):
         try:
@@ -245,7 +278,7 @@ def _build(
     if isinstance(type_name, str) and type_name in registry:
         factory: Any = registry[type_name]
     elif isinstance(type_name, str) and ":" in type_name:
-        factory = resolve_ref(type_name, f"{where}.type: ")
+        factory = resolve_ref(type_name, f"{where}.type: ", base)
     else:
         raise ConfigError(
             f"{where}.type: unknown {kind} type {type_name!r}; expected one of "
@@ -325,7 +358,7 @@ def _check_kwargs(factory: Any, kwargs: dict[str, Any], where: str) -> None:
 def _param(key: str, value: Any, source: str, path: str, base: Path) -> Any:
     if key == "potential":
         if isinstance(value, str):
-            return resolve_ref(value, f"{source}: {path}: ")
+            return resolve_ref(value, f"{source}: {path}: ", base)
         if isinstance(value, Mapping):
             return _build(dict(value), source, path, base, _POTENTIAL_TYPES, "potential")
         if isinstance(value, list):
@@ -335,7 +368,7 @@ def _param(key: str, value: Any, source: str, path: str, base: Path) -> Any:
             f"of values, got {value!r}."
         )
     if key in _CALLABLE_PARAMS and isinstance(value, str) and _REF.match(value):
-        return resolve_ref(value, f"{source}: {path}: ")
+        return resolve_ref(value, f"{source}: {path}: ", base)
     if key in _ARRAY_FILE_PARAMS and isinstance(value, str):
         file = (base / value).resolve()
         if file.suffix != ".npy" or not file.is_file():

@@ -18,7 +18,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import sys
 from typing import Any
 
 from rewardlab.errors import ConfigError, EnvInterfaceError
@@ -75,10 +74,7 @@ def run(args: argparse.Namespace) -> int:
         )
     policy = None
     if args.policy is not None:
-        cwd = os.getcwd()
-        if cwd not in sys.path:
-            sys.path.insert(0, cwd)
-        policy = resolve_ref(args.policy, "--policy: ")
+        policy = resolve_ref(args.policy, "--policy: ", base_dir=os.getcwd())
     env = _make_env(args.env_id, kwargs)
     try:
         d = diagnose(

@@ -13,7 +13,6 @@ task, so both give identical results for the same seeds.
 from __future__ import annotations
 
 import os
-import sys
 import traceback
 from collections.abc import Iterator, Sequence
 from typing import Any
@@ -44,11 +43,14 @@ def execute_unit(payload: bytes) -> list[dict[str, Any]]:
     """Train one work unit; returns the runs' results as plain dicts (never raises)."""
     import cloudpickle
 
+    from rewardlab.config import import_path
+
     base_dirs, blob = cloudpickle.loads(payload)
-    for d in base_dirs:
-        if d not in sys.path:
-            sys.path.insert(0, d)
-    tasks = cloudpickle.loads(blob)
+    with import_path(*base_dirs):  # user modules next to the study file, for this unit only
+        return _execute(cloudpickle.loads(blob))
+
+
+def _execute(tasks: list[Any]) -> list[dict[str, Any]]:
     try:
         from rewardlab.study.trainers import get_trainer
 

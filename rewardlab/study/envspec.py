@@ -150,7 +150,7 @@ class VariantSpec:
             return reward_from_dict(spec, source=where, base_dir=self.base_dir)
         if isinstance(spec, str):
             if ":" in spec and not spec.endswith((".toml", ".yaml", ".yml")):
-                obj = resolve_ref(spec, f"{where}: ")
+                obj = resolve_ref(spec, f"{where}: ", self.base_dir)
                 obj = obj() if callable(obj) and not isinstance(obj, Reward) else obj
                 if not isinstance(obj, Reward):
                     raise ConfigError(f"{where}: {spec!r} is not an rl.Reward (got {obj!r}).")

@@ -87,6 +87,9 @@ def run_study(
 ) -> StudyResults:
     """Run (or resume) ``study`` and write its report; see the module docstring.
 
+    The study's ``"module:attr"`` references resolve with its ``base_dir`` searched first, for
+    this call only (:func:`rewardlab.config.import_path`).
+
     Args:
         study: the study.
         backend: ``"local"`` (worker processes) or ``"ray"``.
@@ -98,6 +101,25 @@ def run_study(
         report: write ``summary.json`` and ``report.html`` at the end.
         stream: where progress goes (default ``sys.stderr``).
     """
+    from rewardlab.config import import_path
+
+    with import_path(study.base_dir):
+        return _run_study(
+            study, backend, workers, out, force_new, ray_address, progress, report, stream
+        )
+
+
+def _run_study(
+    study: Study,
+    backend: str,
+    workers: int | None,
+    out: str | Path,
+    force_new: bool,
+    ray_address: str | None,
+    progress: bool,
+    report: bool,
+    stream: TextIO | None,
+) -> StudyResults:
     from rewardlab.study.trainers import get_trainer
 
     out_dir = Path(out)

@@ -36,9 +36,9 @@ A study is written in Python (:class:`Study`) or in a TOML file (:func:`load_stu
     id = "FrozenLake-v1"
     kwargs = { map_name = "8x8", is_slippery = true, desc = ["SFFF…"] }
 
-``module:attr`` references are resolved with the study file's directory on ``sys.path``, so a study
-can sit next to the Python file that defines its potentials. Every error names the file and the key
-path.
+``module:attr`` references are resolved with the study file's directory searched first (for the
+study's own imports only), so a study can sit next to the Python file that defines its potentials.
+Every error names the file and the key path.
 
 Example:
     >>> study = Study(env="FrozenLake-v1", env_kwargs={"is_slippery": False},
@@ -53,7 +53,6 @@ from __future__ import annotations
 import hashlib
 import json
 import re
-import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -106,8 +105,9 @@ class Study:
         env_kwargs: keyword arguments when ``env`` is an id.
         verify: compute the exact invariance verdict of each variant against the baseline when
             the env is tabular.
-        base_dir: directory for relative reward files; it is put on ``sys.path`` (here and in
-            workers) so that ``module:attr`` references to files in it resolve.
+        base_dir: directory for relative reward files, searched first for ``module:attr``
+            references while the study is built and run (here and in workers, for those calls
+            only: :func:`rewardlab.config.import_path`; ``sys.path`` is never left changed).
     """
 
     def __init__(
@@ -132,8 +132,6 @@ class Study:
     ) -> None:
         self.source = source
         self.base_dir = None if base_dir is None else str(Path(base_dir).resolve())
-        if self.base_dir is not None and self.base_dir not in sys.path:
-            sys.path.insert(0, self.base_dir)  # for "module:attr" next to the study
         self.name = _str(name, "name", source)
         self.gamma = _wrap(lambda: check_gamma(gamma, "study gamma"), source, "gamma")
         self.env = _env(env, env_kwargs, source, "env")
@@ -493,8 +491,11 @@ def _fingerprint(x: Any, base_dir: str | None) -> Any:
         import importlib.util
 
         module = x.split(":", 1)[0]
+        from rewardlab.config import import_path
+
         try:
-            found = importlib.util.find_spec(module)
+            with import_path(base_dir):
+                found = importlib.util.find_spec(module)
         except (ImportError, ValueError):
             found = None
         origin = getattr(found, "origin", None)
