@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from rewardlab.errors import InvalidParameterError, UnknownTermError
+from rewardlab.errors import InvalidParameterError, TermShapeError, UnknownTermError
 from rewardlab.shaping.potential_shaping import PotentialShaping
 from rewardlab.terms.base import FunctionTerm, Term
 from rewardlab.transition import Transition, as_float_array
@@ -77,8 +77,6 @@ class Reward(Mapping[str, Term]):
                     f"Reward: term {name!r} must be a rewardlab term or a function "
                     f"f(transition) -> array (N,), got {term!r}."
                 )
-            if isinstance(self._terms[name], PotentialShaping):
-                self._terms[name].name = name  # type: ignore[attr-defined]
         self._weights = {name: 1.0 for name in self._terms}
         for name, w in (weights or {}).items():
             if name not in self._terms:
@@ -172,7 +170,10 @@ class Reward(Mapping[str, Term]):
         n = tr.num_envs
         matrix = np.empty((len(self._terms), n))
         for k, (name, term) in enumerate(self._terms.items()):
-            v = term(tr) if compute is None else compute(name, term, tr)
+            try:
+                v = term(tr) if compute is None else compute(name, term, tr)
+            except TermShapeError as exc:  # the name is the Reward's, not stored on the term
+                raise TermShapeError(f"term {name!r}: {exc}") from exc
             if v.shape != (n,):
                 v = as_float_array(v, n, f"term {name!r}")
             matrix[k] = v

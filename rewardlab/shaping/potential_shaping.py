@@ -106,7 +106,8 @@ class PotentialShaping(Term):
     def __init__(self, potential: Any, gamma: float) -> None:
         self.potential: Potential = as_potential(potential)
         self.gamma = check_gamma(gamma, "PotentialShaping")
-        self.name = "PotentialShaping"  # replaced by the term's name inside a Reward
+        # no name is stored here: one term object may sit in several rewards under different
+        # names; the Reward that evaluates it adds its name to a TermShapeError
 
     def evaluate(self, obs: Any, t: np.ndarray, num_envs: int) -> np.ndarray:
         """``Φ(obs, t)`` as float64 ``(N,)``; raises :class:`TermShapeError` on a wrong shape."""
@@ -114,7 +115,7 @@ class PotentialShaping(Term):
         phi = np.asarray(raw, dtype=np.float64)
         if phi.shape != (num_envs,):
             raise TermShapeError(
-                f"term {self.name!r}: the potential {self.potential!r} returned shape {phi.shape}; "
+                f"the potential {self.potential!r} returned shape {phi.shape}; "
                 f"expected ({num_envs},), one value per env (observations have a leading env "
                 "axis: index with obs[..., i], reduce with .sum(-1))."
             )

@@ -25,7 +25,7 @@ import numpy as np
 from rewardlab.errors import EnvInterfaceError
 from rewardlab.reward import Reward
 from rewardlab.transition import InfoView, batch1
-from rewardlab.wrappers._common import (
+from rewardlab.wrappers.base import (
     INFO_ENV,
     INFO_EPISODE_TERMS,
     INFO_RAW,

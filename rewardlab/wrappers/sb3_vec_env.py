@@ -21,7 +21,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 from rewardlab.errors import EnvInterfaceError
 from rewardlab.reward import Reward
 from rewardlab.transition import InfoView, take_rows
-from rewardlab.wrappers._common import (
+from rewardlab.wrappers.base import (
     INFO_ENV,
     INFO_EPISODE_TERMS,
     INFO_RAW,

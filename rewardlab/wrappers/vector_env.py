@@ -35,7 +35,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from rewardlab.errors import EnvInterfaceError
 from rewardlab.reward import Reward
 from rewardlab.transition import InfoView, take_rows
-from rewardlab.wrappers._common import (
+from rewardlab.wrappers.base import (
     INFO_ENV,
     INFO_EPISODE_TERMS,
     INFO_RAW,
