@@ -80,3 +80,7 @@ def require_extra(module: str, extra: str, what: str) -> object:
 
 class ConvergenceError(RewardlabError, ArithmeticError):
     """An iterative solver (value iteration, policy evaluation) did not meet its stopping rule."""
+
+
+class WorkerCrashError(RewardlabError, RuntimeError):
+    """A worker process died (crash, out of memory, or a script without a ``__main__`` guard)."""

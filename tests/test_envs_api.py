@@ -86,7 +86,6 @@ def test_tabular_form_matches_the_env(env_id, kwargs):
 
 @pytest.mark.parametrize(("env_id", "kwargs"), TABULAR)
 def test_to_tabular_builds_a_tabular_mdp(env_id, kwargs):
-    pytest.importorskip("rewardlab.mdp")
     env = base(gym.make(env_id, **kwargs))
     tab = env.tabular()
     for reward, table in (("proxy", tab.proxy_rewards), ("true", tab.true_rewards)):

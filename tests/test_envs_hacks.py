@@ -218,7 +218,7 @@ def test_progress_chain_optimal_proxy_policy_loops():
 
 
 def test_progress_chain_with_mdp_solver():
-    mdp_mod = pytest.importorskip("rewardlab.mdp")
+    mdp_mod = rl.mdp
     env = base(gym.make("rewardlab/ProgressChain-v0"))
     proxy = mdp_mod.value_iteration(env.to_tabular("proxy", gamma=0.99))
     true = mdp_mod.value_iteration(env.to_tabular("true", gamma=0.99))

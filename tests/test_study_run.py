@@ -237,6 +237,7 @@ def wait_for_finished_runs(proc: subprocess.Popen, out: Path, n: int) -> None:
     assert proc.poll() is None, "the study finished before it could be stopped"
 
 
+@pytest.mark.slow
 def test_sigkill_mid_study_then_resume_equals_uninterrupted(tmp_path):
     study_file = killable_study(tmp_path / "study.toml")
     out = tmp_path / "killed"
@@ -286,6 +287,7 @@ def test_cli_validate_report_and_json(tmp_path, capsys):
     assert main(["report", str(tmp_path / "nowhere")]) == 2
 
 
+@pytest.mark.slow
 def test_ctrl_c_stops_cleanly_and_keeps_finished_runs(tmp_path):
     study_file = killable_study(tmp_path / "study.toml")
     out = tmp_path / "interrupted"
@@ -324,6 +326,7 @@ def test_non_finite_results_become_failed_runs(tmp_path):
     assert list(res.summary["variants"]) == ["b", "a"]  # the study's order, not sorted
 
 
+@pytest.mark.slow
 def test_ctrl_c_kills_the_runs_in_flight(tmp_path):
     study_file = tmp_path / "sleepy.toml"
     study_file.write_text(

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import sys
 
 import gymnasium as gym
@@ -20,6 +21,11 @@ from rewardlab.study.trainers import (
     get_trainer,
 )
 from rewardlab.wrappers import RewardEnv
+
+needs_sb3 = pytest.mark.skipif(
+    importlib.util.find_spec("stable_baselines3") is None,
+    reason="stable-baselines3 (extra 'sb3') is not installed",
+)
 
 FL4 = {"map_name": "4x4", "is_slippery": False}
 RIGHT, DOWN = 2, 1
@@ -177,7 +183,6 @@ def test_evaluate_policy_is_seeded_per_episode_and_matches_a_plain_loop():
 
 
 # -- Stable-Baselines3 ---------------------------------------------------------------------------
-sb3 = pytest.importorskip("stable_baselines3")
 
 
 def sb3_task(**kw) -> RunTask:
@@ -192,6 +197,7 @@ def sb3_task(**kw) -> RunTask:
     return make_task(EnvSpec(id="CartPole-v1"), "sb3", budget=300, **base)
 
 
+@needs_sb3
 def test_sb3_smoke_reward_terms_reach_the_training_episodes():
     t = sb3_task()
     res = get_trainer("sb3").train(t)
@@ -213,6 +219,7 @@ def test_sb3_smoke_reward_terms_reach_the_training_episodes():
     assert again.train_episodes == res.train_episodes
 
 
+@needs_sb3
 def test_sb3_configuration_errors_fail_the_run():
     for hp, text in (
         ({"algo": "TRPO"}, "algo must be one of"),
@@ -223,12 +230,14 @@ def test_sb3_configuration_errors_fail_the_run():
         assert res.status == "failed" and text in res.error
 
 
+@needs_sb3
 def test_sb3_missing_extra_names_the_extra(monkeypatch):
     monkeypatch.setitem(sys.modules, "stable_baselines3", None)
     res = get_trainer("sb3").train(sb3_task())
     assert res.status == "failed" and "pip install 'rewardlab[sb3]'" in res.error
 
 
+@needs_sb3
 def test_sb3_dqn_on_a_discrete_tabular_env():
     t = make_task(
         EnvSpec(id="FrozenLake-v1", kwargs=FL4),

@@ -259,8 +259,6 @@ def test_fit_potential_feature_mode() -> None:
 
 
 def test_fit_potential_on_env_transitions_through_the_reward_wrapper() -> None:
-    if not all(hasattr(rl, n) for n in ("wrap", "Reward", "PotentialShaping", "TablePotential")):
-        pytest.skip("the core reward wrappers are not available")
     mdp = rl.mdp.from_gymnasium("FrozenLake-v1", gamma=0.95)
     phi = -np.arange(16, dtype=float) / 4.0
     shaping = rl.PotentialShaping(rl.TablePotential(phi, terminal=mdp.terminal), gamma=0.95)

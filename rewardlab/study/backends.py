@@ -17,13 +17,9 @@ import traceback
 from collections.abc import Iterator, Sequence
 from typing import Any
 
-from rewardlab.errors import InvalidParameterError, RewardlabError, require_extra
+from rewardlab.errors import InvalidParameterError, WorkerCrashError, require_extra
 
 __all__ = ["LocalBackend", "RayBackend", "WorkerCrashError", "execute_unit", "make_backend"]
-
-
-class WorkerCrashError(RewardlabError, RuntimeError):
-    """A worker process died (crash, out of memory, or a script without a ``__main__`` guard)."""
 
 
 _THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
