@@ -102,7 +102,7 @@ class Dynamics:
         """``Σ_s' P(s'|s,a)·v(s')`` as ``(A, S)``."""
         return np.asarray(self._p @ v).reshape(self.n_actions, self.n_states)
 
-    def _push(self, x_as: FloatArray) -> FloatArray:
+    def push(self, x_as: FloatArray) -> FloatArray:
         """``Σ_{s,a} x(a, s)·P(·|s,a)`` for an ``(A, S)`` array (one forward step)."""
         return np.asarray(self._pt @ x_as.reshape(-1))
 
@@ -191,7 +191,7 @@ class Dynamics:
                 np.multiply(d[t], pit3[t * step], out=x)
                 np.dot(pt, xflat, out=d[t + 1])
         else:
-            push = self._push
+            push = self.push
             for t in range(h):
                 d[t + 1] = push(d[t] * pit3[t * step])
         return d, self.discounts(h) @ d[:h]

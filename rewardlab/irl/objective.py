@@ -173,17 +173,17 @@ class Objective:
             # stationary values: every step's predicted next-state mass is subtracted, the last too
             self._w = w_bar
             self._w_state = w_bar.sum(axis=0)
-            self._rho_bar = disc @ m - dyn.gamma * dyn._push(w_bar)
+            self._rho_bar = disc @ m - dyn.gamma * dyn.push(w_bar)
         else:
             rho = np.zeros((self.horizon + 1, dyn.n_states))
             rho[: min(n_t, self.horizon)] = m[: self.horizon]
             for t in range(1, min(n_t, self.horizon)):
-                rho[t] -= dyn._push(e_as[t - 1])
+                rho[t] -= dyn.push(e_as[t - 1])
             self._rho = rho
             self._w = disc[:, None, None] * e_as
             self._w_state = self._w.sum(axis=1)
         # gradient target: the expert's occupancy, and its *predicted* arrivals (see module doc)
-        arrive = dyn._push(w_bar)
+        arrive = dyn.push(w_bar)
         target = np.where(live, w_bar.sum(axis=0), arrive)
         self._target_state = target
         if self.per_action:
@@ -266,7 +266,7 @@ class Objective:
     def _arrivals_inf(self, d: FloatArray, pi: FloatArray) -> FloatArray:
         """``Σ_t γ^t`` (mass entering each state from non-terminal states at step ``t``)."""
         dyn = self.dyn
-        return dyn._push((d * dyn.live) * pi.T)
+        return dyn.push((d * dyn.live) * pi.T)
 
     def _restarted(self, pi: FloatArray, horizon: int) -> FloatArray:
         """``D̃`` of the likelihood fit: the learner restarted along the demonstrations."""
@@ -276,6 +276,6 @@ class Objective:
         d[0] = rho[0]
         pit3 = pi.transpose(0, 2, 1)
         for t in range(horizon):
-            d[t + 1] = dyn._push(d[t] * pit3[t])
+            d[t + 1] = dyn.push(d[t] * pit3[t])
             d[t + 1] += rho[t + 1]
         return d
