@@ -178,9 +178,12 @@ def test_reward_and_study_files_resolve_user_code_next_to_them(
         "import numpy as np\n\ndef bonus(tr):\n    return np.full(tr.num_envs, 2.0)\n"
     )
     (here / "reward.toml").write_text('[terms.bonus]\ntype = "scoped_user_terms:bonus"\n')
+    (here / "scoped_user_envs.py").write_text(
+        "import gymnasium as gym\n\ndef make(**kw):\n    return gym.make('FrozenLake-v1', **kw)\n"
+    )
     (here / "study.toml").write_text(
-        'name = "scoped"\nseeds = 1\nbudget = 10\n[env]\nid = "FrozenLake-v1"\n'
-        '[variants.v]\nreward = "reward.toml"\n'
+        'name = "scoped"\nseeds = 1\nbudget = 10\n[env]\nfactory = "scoped_user_envs:make"\n'
+        'kwargs = { is_slippery = false }\n[variants.v]\nreward = "reward.toml"\n'
     )
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
@@ -194,4 +197,7 @@ def test_reward_and_study_files_resolve_user_code_next_to_them(
     assert reward.evaluate(tr)[0].tolist() == [2.0]
     built = study.variant("v").build_reward()
     assert built.evaluate(tr)[0].tolist() == [2.0]
+    env = study.env.make()  # the factory next to the study file, outside run_study too
+    spec = env.unwrapped.spec
+    assert spec.id == "FrozenLake-v1" and spec.kwargs["is_slippery"] is False
     assert sys.path == before

@@ -34,12 +34,15 @@ class EnvSpec:
             ``kwargs``).
         kwargs: keyword arguments.
         max_episode_steps: optional time limit (``TimeLimit``) on top of the env's own.
+        base_dir: directory searched first for ``factory`` (the study file's; not part of the
+            plain-data form).
     """
 
     id: str | None = None
     factory: str | None = None
     kwargs: dict[str, Any] = field(default_factory=dict)
     max_episode_steps: int | None = None
+    base_dir: str | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         if (self.id is None) == (self.factory is None):
@@ -64,7 +67,7 @@ class EnvSpec:
             from rewardlab.config import resolve_ref
 
             assert self.factory is not None
-            env = resolve_ref(self.factory, "env factory: ")(**self.kwargs)
+            env = resolve_ref(self.factory, "env factory: ", self.base_dir)(**self.kwargs)
             if not isinstance(env, gym.Env):
                 raise EnvInterfaceError(
                     f"env factory {self.factory!r} returned {type(env).__name__}, not a "

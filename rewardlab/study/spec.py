@@ -134,7 +134,7 @@ class Study:
         self.base_dir = None if base_dir is None else str(Path(base_dir).resolve())
         self.name = _str(name, "name", source)
         self.gamma = _wrap(lambda: check_gamma(gamma, "study gamma"), source, "gamma")
-        self.env = _env(env, env_kwargs, source, "env")
+        self.env = _here(_env(env, env_kwargs, source, "env"), self.base_dir)
         if not isinstance(variants, Mapping) or not variants:
             raise ConfigError(f"{source}: variants: expected a non-empty table of reward variants.")
         self.variants = tuple(
@@ -157,7 +157,9 @@ class Study:
         self.schedule = _schedule(evaluation, budget, source)
         self.true_metric = _metric(true_metric, source)
         self.env_variants = {
-            _str(k, f"env_variants.{k}", source): _env(v, None, source, f"env_variants.{k}")
+            _str(k, f"env_variants.{k}", source): _here(
+                _env(v, None, source, f"env_variants.{k}"), self.base_dir
+            )
             for k, v in (env_variants or {}).items()
         }
         if "train" in self.env_variants:
@@ -318,6 +320,15 @@ def _str(value: Any, path: str, source: str) -> str:
     if not isinstance(value, str) or not value:
         raise ConfigError(f"{source}: {path}: expected a non-empty string, got {value!r}.")
     return value
+
+
+def _here(env: EnvSpec, base_dir: str | None) -> EnvSpec:
+    """``env`` with its factory resolved next to the study file (unless it names its own dir)."""
+    if base_dir is None or env.base_dir is not None or env.factory is None:
+        return env
+    import dataclasses
+
+    return dataclasses.replace(env, base_dir=base_dir)
 
 
 def _env(value: Any, kwargs: Mapping[str, Any] | None, source: str, path: str) -> EnvSpec:
