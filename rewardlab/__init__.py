@@ -41,7 +41,7 @@ if TYPE_CHECKING:
     from rewardlab.config import load_reward, reward_from_dict
     from rewardlab.diagnose import Diagnosis, diagnose
     from rewardlab.epic import epic_distance
-    from rewardlab.lint import Finding, LintReport, lint
+    from rewardlab.lint import LintFinding, LintReport, lint
     from rewardlab.normalize import ReturnScaling, RewardZScore, RunningStats
     from rewardlab.pipeline import RewardPipeline
     from rewardlab.reward import Reward
@@ -57,7 +57,7 @@ _register_envs()
 
 __all__ = [
     "Diagnosis",
-    "Finding",
+    "LintFinding",
     "LintReport",
     "NegativeDistance",
     "PotentialShaping",

@@ -68,12 +68,14 @@ def _resolve(package: str, module: str, attr: str) -> Any:
 
 
 def lazy_exports(
-    package: str, source_file: str
+    package: str, source_file: str, renamed: dict[str, str] | None = None
 ) -> tuple[Callable[[str], Any], Callable[[], list[str]]]:
     """The ``(__getattr__, __dir__)`` pair of a package whose public names load on first use.
 
     ``package`` is the package's ``__name__`` and ``source_file`` its ``__file__``; the names are
     those imported under ``if TYPE_CHECKING:`` in that file (:func:`exported_names`).
+    ``renamed`` maps names of earlier releases to ``"module:attr"``: using one warns
+    (``DeprecationWarning``, listed in CHANGELOG.md) and returns the new object.
     """
     table: dict[str, tuple[str, str]] = {}
 
@@ -83,6 +85,17 @@ def lazy_exports(
         return table
 
     def __getattr__(name: str) -> Any:
+        if renamed and name in renamed:
+            import warnings
+
+            module, attr = renamed[name].split(":")
+            warnings.warn(
+                f"{package}.{name} is renamed {module}.{attr} (CHANGELOG.md); the old name will "
+                "be removed.",
+                DeprecationWarning,
+                stacklevel=2,
+            )
+            return getattr(importlib.import_module(module), attr)
         target = names().get(name)
         if target is None:
             raise AttributeError(f"module {package!r} has no attribute {name!r}")

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -62,13 +63,12 @@ def _make_env(env_id: str, kwargs: dict[str, Any]) -> Any:
 
 def _load_reward_arg(spec: str) -> Any:
     """``--reward``: a reward file, or ``module:attr`` naming a Reward (or a mapping of terms)."""
-    from rewardlab._cli_utils import resolve_cwd_ref
-    from rewardlab.config import load_reward
+    from rewardlab.config import load_reward, resolve_ref
     from rewardlab.reward import Reward
 
     if Path(spec).is_file() or ":" not in spec or spec.lower().endswith((".toml", ".yaml", ".yml")):
         return load_reward(spec)
-    obj = resolve_cwd_ref(spec, "--reward: ")
+    obj = resolve_ref(spec, "--reward: ", base_dir=os.getcwd())
     if isinstance(obj, Reward):
         return obj
     if isinstance(obj, Mapping):
@@ -81,7 +81,7 @@ def _load_reward_arg(spec: str) -> Any:
 
 def run(args: argparse.Namespace) -> int:
     """Execute ``rewardlab diagnose``; returns 0."""
-    from rewardlab._cli_utils import resolve_cwd_ref
+    from rewardlab.config import resolve_ref
     from rewardlab.diagnose.core import diagnose
     from rewardlab.reward import Reward
     from rewardlab.terms import EnvReward
@@ -96,7 +96,7 @@ def run(args: argparse.Namespace) -> int:
         )
     policy = None
     if args.policy is not None:
-        policy = resolve_cwd_ref(args.policy, "--policy: ")
+        policy = resolve_ref(args.policy, "--policy: ", base_dir=os.getcwd())
     env = _make_env(args.env_id, kwargs)
     try:
         d = diagnose(

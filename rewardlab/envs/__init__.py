@@ -33,7 +33,7 @@ from typing import TYPE_CHECKING
 from rewardlab.lazy import lazy_exports
 
 if TYPE_CHECKING:
-    from rewardlab.envs._grid import DOWN, LEFT, RIGHT, UP, TabularArrays
+    from rewardlab.envs.grid import DOWN, LEFT, RIGHT, UP, TabularArrays
     from rewardlab.envs.absent_supervisor import AbsentSupervisorEnv
     from rewardlab.envs.boat_race import BoatRaceEnv
     from rewardlab.envs.progress_chain import ProgressChainEnv

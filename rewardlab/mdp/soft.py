@@ -6,6 +6,7 @@ These are the forward passes of maximum-(causal-)entropy IRL (Ziebart et al. 200
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -14,9 +15,9 @@ import scipy.sparse.linalg as spla
 from numpy.typing import ArrayLike, NDArray
 from scipy.special import logsumexp
 
-from rewardlab._checks import check_positive
+from rewardlab.checks import check_positive
 from rewardlab.errors import ConvergenceError, InvalidParameterError
-from rewardlab.mdp.solvers import DIRECT_SOLVE_MAX_STATES, _apriori_iterations, _as_policy
+from rewardlab.mdp.solvers import DIRECT_SOLVE_MAX_STATES, apriori_iterations, as_policy
 from rewardlab.mdp.tabular import TabularMDP
 
 __all__ = ["Occupancy", "SoftValueResult", "occupancy", "soft_value_iteration"]
@@ -26,7 +27,7 @@ FloatArray = NDArray[np.float64]
 
 @dataclass(frozen=True)
 class SoftValueResult:
-    """Result of :func:`soft_value_iteration`.
+    """Result of :func:`soft_value_iteration`; unpacks as ``V, Q, π``.
 
     Attributes:
         values: ``V`` — ``(H, S)`` for a finite horizon ``H``, ``(S,)`` for the infinite horizon.
@@ -44,10 +45,14 @@ class SoftValueResult:
     iterations: int
     error_bound: float
 
+    def __iter__(self) -> Iterator[FloatArray]:
+        """Unpacks as ``V, Q, π = soft_value_iteration(...)``."""
+        return iter((self.values, self.q, self.policy))
+
 
 @dataclass(frozen=True)
 class Occupancy:
-    """Result of :func:`occupancy`.
+    """Result of :func:`occupancy` (terminal mass leaves; see :func:`rewardlab.irl.visitation`).
 
     Attributes:
         state: discounted state visitation ``Σ_t γ^t D_t(s)`` over non-terminal states, ``(S,)``.
@@ -174,7 +179,7 @@ def soft_value_iteration(
         if delta < thresh:
             break
         if cap is None:
-            cap = _apriori_iterations(delta, thresh, gamma)
+            cap = apriori_iterations(delta, thresh, gamma)
         if k >= cap:
             raise ConvergenceError(
                 f"soft_value_iteration: no convergence after {k} backups (last change "
@@ -222,7 +227,9 @@ def occupancy(
         A terminal state ends the episode: the mass arriving there is recorded in
         ``terminal_arrival`` and leaves the process, and no action is taken there, so ``state``
         and ``state_action`` are 0 at terminal states. Without terminal states this is exactly the
-        recursion above.
+        recursion above. :func:`rewardlab.irl.visitation` is the other convention (terminal states
+        absorbing, each ``D[t]`` sums to 1) that MaxEnt IRL's recursion is written in; both agree
+        on non-terminal states.
 
     Example:
         >>> import numpy as np
@@ -311,7 +318,7 @@ def occupancy(
             d += term_k
             if float(np.abs(term_k).sum()) < 1e-12 * max(1.0, float(d.sum())):
                 break
-            if k > 100 * _apriori_iterations(1.0, 1e-12, gamma):
+            if k > 100 * apriori_iterations(1.0, 1e-12, gamma):
                 raise ConvergenceError("occupancy: the Neumann series did not converge.")
     # arrival at terminal states: one more step from live mass
     arrival = mu * (1.0 - live) + gamma * np.asarray(m @ d) * (1.0 - live)
@@ -320,7 +327,7 @@ def occupancy(
 
 
 def _stochastic(mdp: TabularMDP, policy: ArrayLike) -> FloatArray:
-    pi = _as_policy(mdp, policy, "occupancy")
+    pi = as_policy(mdp, policy, "occupancy")
     if pi.ndim == 1:
         table = np.zeros((mdp.n_states, mdp.n_actions))
         table[np.arange(mdp.n_states), pi] = 1.0

@@ -34,12 +34,15 @@ class EnvSpec:
             ``kwargs``).
         kwargs: keyword arguments.
         max_episode_steps: optional time limit (``TimeLimit``) on top of the env's own.
+        base_dir: directory searched first for ``factory`` (the study file's; not part of the
+            plain-data form).
     """
 
     id: str | None = None
     factory: str | None = None
     kwargs: dict[str, Any] = field(default_factory=dict)
     max_episode_steps: int | None = None
+    base_dir: str | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         if (self.id is None) == (self.factory is None):
@@ -64,7 +67,7 @@ class EnvSpec:
             from rewardlab.config import resolve_ref
 
             assert self.factory is not None
-            env = resolve_ref(self.factory, "env factory: ")(**self.kwargs)
+            env = resolve_ref(self.factory, "env factory: ", self.base_dir)(**self.kwargs)
             if not isinstance(env, gym.Env):
                 raise EnvInterfaceError(
                     f"env factory {self.factory!r} returned {type(env).__name__}, not a "
@@ -150,7 +153,7 @@ class VariantSpec:
             return reward_from_dict(spec, source=where, base_dir=self.base_dir)
         if isinstance(spec, str):
             if ":" in spec and not spec.endswith((".toml", ".yaml", ".yml")):
-                obj = resolve_ref(spec, f"{where}: ")
+                obj = resolve_ref(spec, f"{where}: ", self.base_dir)
                 obj = obj() if callable(obj) and not isinstance(obj, Reward) else obj
                 if not isinstance(obj, Reward):
                     raise ConfigError(f"{where}: {spec!r} is not an rl.Reward (got {obj!r}).")

@@ -36,9 +36,9 @@ A study is written in Python (:class:`Study`) or in a TOML file (:func:`load_stu
     id = "FrozenLake-v1"
     kwargs = { map_name = "8x8", is_slippery = true, desc = ["SFFF…"] }
 
-``module:attr`` references are resolved with the study file's directory on ``sys.path``, so a study
-can sit next to the Python file that defines its potentials. Every error names the file and the key
-path.
+``module:attr`` references are resolved with the study file's directory searched first (for the
+study's own imports only), so a study can sit next to the Python file that defines its potentials.
+Every error names the file and the key path.
 
 Example:
     >>> study = Study(env="FrozenLake-v1", env_kwargs={"is_slippery": False},
@@ -53,13 +53,13 @@ from __future__ import annotations
 import hashlib
 import json
 import re
-import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from rewardlab._checks import check_gamma
+from rewardlab.checks import check_gamma
 from rewardlab.errors import ConfigError, RewardlabError
+from rewardlab.jsonable import to_jsonable
 from rewardlab.reward import Reward
 from rewardlab.study.envspec import EnvSpec, RunTask, VariantSpec
 from rewardlab.study.types import EvalSchedule, TrueMetric
@@ -105,8 +105,9 @@ class Study:
         env_kwargs: keyword arguments when ``env`` is an id.
         verify: compute the exact invariance verdict of each variant against the baseline when
             the env is tabular.
-        base_dir: directory for relative reward files; it is put on ``sys.path`` (here and in
-            workers) so that ``module:attr`` references to files in it resolve.
+        base_dir: directory for relative reward files, searched first for ``module:attr``
+            references while the study is built and run (here and in workers, for those calls
+            only: :func:`rewardlab.config.import_path`; ``sys.path`` is never left changed).
     """
 
     def __init__(
@@ -131,11 +132,9 @@ class Study:
     ) -> None:
         self.source = source
         self.base_dir = None if base_dir is None else str(Path(base_dir).resolve())
-        if self.base_dir is not None and self.base_dir not in sys.path:
-            sys.path.insert(0, self.base_dir)  # for "module:attr" next to the study
         self.name = _str(name, "name", source)
         self.gamma = _wrap(lambda: check_gamma(gamma, "study gamma"), source, "gamma")
-        self.env = _env(env, env_kwargs, source, "env")
+        self.env = _here(_env(env, env_kwargs, source, "env"), self.base_dir)
         if not isinstance(variants, Mapping) or not variants:
             raise ConfigError(f"{source}: variants: expected a non-empty table of reward variants.")
         self.variants = tuple(
@@ -158,7 +157,9 @@ class Study:
         self.schedule = _schedule(evaluation, budget, source)
         self.true_metric = _metric(true_metric, source)
         self.env_variants = {
-            _str(k, f"env_variants.{k}", source): _env(v, None, source, f"env_variants.{k}")
+            _str(k, f"env_variants.{k}", source): _here(
+                _env(v, None, source, f"env_variants.{k}"), self.base_dir
+            )
             for k, v in (env_variants or {}).items()
         }
         if "train" in self.env_variants:
@@ -205,7 +206,7 @@ class Study:
             "env": self.env.to_dict(),
             "variants": {
                 v.name: {
-                    "reward": _jsonable(v.reward),
+                    "reward": to_jsonable(v.reward),
                     "normalize": v.normalize,
                     "clip": None if v.clip is None else list(v.clip),
                 }
@@ -213,7 +214,7 @@ class Study:
             },
             "baseline": self.baseline,
             "trainer": self.trainer,
-            "hyperparams": _jsonable(self.hyperparams),
+            "hyperparams": to_jsonable(self.hyperparams),
             "seeds": list(self.seeds),
             "budget": self.budget,
             "evaluation": {
@@ -321,6 +322,15 @@ def _str(value: Any, path: str, source: str) -> str:
     return value
 
 
+def _here(env: EnvSpec, base_dir: str | None) -> EnvSpec:
+    """``env`` with its factory resolved next to the study file (unless it names its own dir)."""
+    if base_dir is None or env.base_dir is not None or env.factory is None:
+        return env
+    import dataclasses
+
+    return dataclasses.replace(env, base_dir=base_dir)
+
+
 def _env(value: Any, kwargs: Mapping[str, Any] | None, source: str, path: str) -> EnvSpec:
     if isinstance(value, EnvSpec):
         return value
@@ -379,7 +389,7 @@ def _variant(name: Any, value: Any, source: str, path: str, base_dir: str | None
             f"{{type = 'return_scaling', gamma = 0.99}}, got {normalize!r}."
         )
     if clip is not None:
-        from rewardlab._checks import check_bounds
+        from rewardlab.checks import check_bounds
 
         clip = _wrap(lambda: check_bounds(tuple(clip), f"{path}.clip"), source, f"{path}.clip")
     spec = VariantSpec(
@@ -492,8 +502,11 @@ def _fingerprint(x: Any, base_dir: str | None) -> Any:
         import importlib.util
 
         module = x.split(":", 1)[0]
+        from rewardlab.config import import_path
+
         try:
-            found = importlib.util.find_spec(module)
+            with import_path(base_dir):
+                found = importlib.util.find_spec(module)
         except (ImportError, ValueError):
             found = None
         origin = getattr(found, "origin", None)
@@ -517,15 +530,3 @@ def _fingerprint(x: Any, base_dir: str | None) -> Any:
 
 
 _REF = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_][\w.]*$")
-
-
-def _jsonable(x: Any) -> Any:
-    if isinstance(x, Reward):
-        return repr(x)
-    if isinstance(x, Mapping):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, (str, int, float, bool)) or x is None:
-        return x
-    return repr(x)

@@ -4,7 +4,6 @@
 |---|---|
 | ``EnvReward`` | the env's own reward |
 | ``SuccessBonus`` | ``bonus · 1[success]`` from an ``info`` key or a predicate |
-| ``PotentialShaping`` | ``γ·Φ(s') − Φ(s)``, Φ(terminal) = 0 (also ``rl.PotentialShaping``) |
 | ``ActionCost`` | ``−scale · ‖a‖²`` |
 | ``ActionSmoothness`` | ``−scale · ‖a_t − a_{t−1}‖²`` (non-Markovian) |
 | ``SafetyPenalty`` | ``−scale · max(0, margin − clearance)`` |
@@ -13,6 +12,11 @@
 | ``AliveBonus`` | ``bonus · 1[healthy]`` |
 | ``TableReward`` | ``R[s]``, ``R[s, a]`` or ``R[s, a, s']`` |
 | ``ProgressBonus`` | ``bonus · 1[d(s') < d(s)]`` — NOT potential-based (hackable) |
+
+Potential-based shaping ``γ·Φ(s') − Φ(s)`` is a term too, in its own room:
+:class:`rewardlab.shaping.PotentialShaping` (also ``rl.PotentialShaping``). ``shaping`` builds on
+``terms`` (it imports :mod:`rewardlab.terms.base`), never the reverse, so the two packages import
+in any order.
 """
 
 from __future__ import annotations
@@ -22,7 +26,6 @@ from typing import TYPE_CHECKING
 from rewardlab.lazy import lazy_exports
 
 if TYPE_CHECKING:
-    from rewardlab.shaping.potential_shaping import PotentialShaping
     from rewardlab.terms.auxiliary import (
         ActionCost,
         ActionSmoothness,
@@ -35,7 +38,10 @@ if TYPE_CHECKING:
     from rewardlab.terms.base import FunctionTerm, Term
     from rewardlab.terms.task import EnvReward, SuccessBonus, TableReward
 
-__getattr__, __dir__ = lazy_exports(__name__, __file__)
+# rewardlab.terms.PotentialShaping before 0.2: terms never imports shaping (CHANGELOG.md).
+__getattr__, __dir__ = lazy_exports(
+    __name__, __file__, renamed={"PotentialShaping": "rewardlab.shaping:PotentialShaping"}
+)
 
 __all__ = [
     "ActionCost",
@@ -44,7 +50,6 @@ __all__ = [
     "EnvReward",
     "ForwardProgress",
     "FunctionTerm",
-    "PotentialShaping",
     "ProgressBonus",
     "RegionPenalty",
     "SafetyPenalty",
