@@ -80,3 +80,12 @@ def require_extra(module: str, extra: str, what: str) -> object:
 
 class ConvergenceError(RewardlabError, ArithmeticError):
     """An iterative solver (value iteration, policy evaluation) did not meet its stopping rule."""
+
+
+class TermEvaluationError(RewardlabError, RuntimeError):
+    """A reward term (or its potential) raised while it was evaluated.
+
+    The message names the term, the env index (or the batch of envs, for a batched evaluation)
+    and the episode step; the original exception is chained (``raise ... from err``) and shown
+    below it in the traceback.
+    """

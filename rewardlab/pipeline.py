@@ -2,15 +2,22 @@
 
 This is the one implementation of the arithmetic behind every wrapper (Gymnasium ``Env``,
 Gymnasium ``VectorEnv``, SB3 ``VecEnv``). Wrappers only move data in and out of
-:meth:`RewardPipeline.step`.
+:meth:`RewardPipeline.step` (a batch of ``N`` envs, NumPy arrays) or, for a single env,
+:meth:`RewardPipeline.step_single` (the same steps on Python scalars: two loop shapes over one
+definition of each formula — the terms, :func:`~rewardlab.shaping.shaping_reward`, the
+normalizer's update — with the same state, so both give the same numbers; tested).
 
 Per step and env, in order:
 
 1. the transition batch is built with the per-env episode step ``t``, the previous action and the
    ``valid`` mask (False on Gymnasium NEXT_STEP autoreset steps);
 2. every term is evaluated (shaping terms use a per-env potential cache); ``raw = Σ w_i·term_i``;
+   an exception inside a term or its potential is re-raised as a rewardlab error naming the
+   term, the env (or the batch) and the episode step, chained to the original;
 3. non-finite values are handled by the reward's ``on_nonfinite`` policy;
-4. ``normalized = normalizer.normalize(raw)`` if a normalizer is set;
+4. ``normalized = normalizer.normalize(raw)`` if a normalizer is set (any object with the
+   :class:`~rewardlab.normalize.Normalizer` protocol; its output is checked for shape and
+   finiteness);
 5. ``reward = clip(normalized, low, high)`` if ``clip`` is set;
 6. per-episode sums of every (unweighted) term are accumulated and reported when an episode ends
    (terminated or truncated), then the env's episode state is reset.
@@ -30,7 +37,9 @@ Example:
 
 from __future__ import annotations
 
+import math
 import warnings
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -41,11 +50,20 @@ from rewardlab.errors import (
     InvalidParameterError,
     NonFiniteRewardError,
     NonFiniteRewardWarning,
+    TermShapeError,
 )
-from rewardlab.reward import Reward
+from rewardlab.normalize import Normalizer, ReturnScaling, RewardZScore
+from rewardlab.reward import Reward, report_term_failure
 from rewardlab.shaping.potential_shaping import PotentialCache, PotentialShaping
 from rewardlab.terms.base import Term
-from rewardlab.transition import InfoView, Transition
+from rewardlab.transition import (
+    FALSE1,
+    TRUE1,
+    InfoView,
+    Transition,
+    as_float_array,
+    step_index1,
+)
 
 __all__ = ["RewardPipeline", "StepOutput"]
 
@@ -83,8 +101,9 @@ class RewardPipeline:
 
     Args:
         reward: the reward.
-        normalize: an optional normalizer (``rl.ReturnScaling``, ``rl.RewardZScore``) with a
-            ``normalize(reward, terminated, truncated, valid)`` method.
+        normalize: an optional normalizer: ``rl.ReturnScaling``, ``rl.RewardZScore``, or any
+            object with the :class:`~rewardlab.normalize.Normalizer` protocol
+            (``normalize(reward, terminated, truncated, valid)`` and ``reset_returns(mask)``).
         clip: optional ``(low, high)``; applied last. Clipping saturates: values beyond a bound
             lose their ordering, and clipping after shaping breaks the invariance guarantee (the
             linter says so).
@@ -94,7 +113,7 @@ class RewardPipeline:
         self,
         reward: Reward,
         *,
-        normalize: Any = None,
+        normalize: Normalizer | None = None,
         clip: tuple[float, float] | None = None,
     ) -> None:
         if not isinstance(reward, Reward):
@@ -102,25 +121,35 @@ class RewardPipeline:
                 f"expected an rl.Reward, got {type(reward).__name__} ({reward!r}). Build one with "
                 "rl.Reward({'task': rl.terms.EnvReward(), ...}) or rl.load_reward(path)."
             )
-        if normalize is not None and not callable(getattr(normalize, "normalize", None)):
+        if normalize is not None and not isinstance(normalize, Normalizer):
+            wanted = ("normalize", "reset_returns")
+            missing = [m for m in wanted if not callable(getattr(normalize, m, None))]
             raise InvalidParameterError(
                 f"normalize must be a normalizer such as rl.ReturnScaling(gamma=0.99), got "
-                f"{normalize!r}."
+                f"{normalize!r}, which lacks {' and '.join(missing)}. A normalizer of your own "
+                "needs normalize(reward, terminated, truncated, valid=None) -> (N,) array and "
+                "reset_returns(mask=None) (see rewardlab.normalize.Normalizer)."
             )
         self.reward = reward
         self.normalizer = normalize
-        # rewardlab's normalizers offer step(): normalize() minus the input checks this pipeline
-        # has already made (float64 (N,), finite, bool flags).
-        self._normalize = (
-            None if normalize is None else getattr(normalize, "step", normalize.normalize)
+        # rewardlab's normalizers offer step() and step_one(): normalize() minus the input checks
+        # this pipeline has already made (float64 (N,), finite, bool flags).
+        self._own_norm: ReturnScaling | RewardZScore | None = (
+            normalize if isinstance(normalize, (ReturnScaling, RewardZScore)) else None
         )
         self.clip = None if clip is None else check_bounds(clip, "clip")
         self._shaping = reward.shaping_terms()
         self._needs_prev = any(not term.markovian for term in reward.values())
         self._names = reward.names
+        self._weights = [reward.weights[name] for name in self._names]
         self.num_envs = 0
         self.global_step = 0
         self.nonfinite_count = 0
+
+    @property
+    def names(self) -> list[str]:
+        """The term names, in the order of every per-term list and matrix row."""
+        return list(self._names)
 
     def bind(self, num_envs: int) -> None:
         """Allocate per-env state for ``num_envs`` envs and start fresh episodes in all of them."""
@@ -130,36 +159,49 @@ class RewardPipeline:
         self._t = np.zeros(num_envs, dtype=np.int64)
         self._prev_action: Any = None
         self._caches = {name: PotentialCache(num_envs) for name in self._shaping}
+        # (name, term, (shaping term, its potential cache) or None, weight), in term order
+        self._plan: list[tuple[str, Term, tuple[PotentialShaping, PotentialCache] | None, float]]
+        self._plan = []
+        for (name, term), w in zip(self.reward.items(), self._weights, strict=True):
+            shaping = (self._shaping[name], self._caches[name]) if name in self._caches else None
+            self._plan.append((name, term, shaping, w))
         self._sums = np.zeros((len(self.reward), num_envs))  # (K, N) per-episode term sums
+        # step_single keeps env 0's sums as Python floats while it runs; step() folds them back
+        self._sums1: list[float] | None = None
         self._all_true = np.ones(num_envs, dtype=bool)
 
     def reset(self, mask: np.ndarray | None = None, *, returns: bool = False) -> None:
         """Start new episodes in the envs of ``mask`` (all envs if None).
 
         With ``returns=True`` (an explicit ``env.reset()``) the normalizer's return accumulator
-        is zeroed for those envs too, if it has one (``reset_returns``). Episode ends seen by
-        :meth:`step` need no such call: the normalizer resets its accumulator by its semantics.
+        is zeroed for those envs too (``reset_returns``). Episode ends seen by :meth:`step` need
+        no such call: the normalizer resets its accumulator by its semantics.
         """
-        if returns and self.normalizer is not None:
-            reset_returns = getattr(self.normalizer, "reset_returns", None)
-            if reset_returns is not None:
-                reset_returns(mask)
         if self.num_envs == 0:
             raise EnvInterfaceError("RewardPipeline.reset called before bind(num_envs).")
+        if returns and self.normalizer is not None:
+            self.normalizer.reset_returns(mask)
         if mask is None:
-            self._t[:] = 0
+            self._t = np.zeros(self.num_envs, dtype=np.int64)
             self._sums[:] = 0.0
+            self._sums1 = None
         else:
-            self._t[mask] = 0
+            self._fold_sums1()
+            self._t = np.where(mask, 0, self._t)
             self._sums[:, mask] = 0.0
         for c in self._caches.values():
             c.invalidate(mask)
 
+    def _fold_sums1(self) -> None:
+        if self._sums1 is not None:
+            self._sums[:, 0] = self._sums1
+            self._sums1 = None
+
     def _compute(self, name: str, term: Term, tr: Transition) -> np.ndarray:
-        if name in self._caches:
+        cache = self._caches.get(name)
+        if cache is not None:
             assert isinstance(term, PotentialShaping)
-            f, _ = term.step(tr, self._caches[name])
-            return f
+            return term.step(tr, cache, name)[0]
         return term(tr)
 
     def step(
@@ -199,13 +241,18 @@ class RewardPipeline:
             all_valid=all_valid,
             any_terminated=any_done and bool(np.count_nonzero(terminated)),
         )
+        if self._sums1 is not None:
+            self._fold_sums1()
         raw, matrix = self.reward.evaluate_matrix(tr, self._compute)
         # NaN and ±inf in any term propagate into the weighted total
         if np.count_nonzero(np.isfinite(raw)) != n:
             raw, matrix = self._handle_nonfinite(raw, matrix, tr)
         reward = raw
-        if self._normalize is not None:
-            reward = self._normalize(raw, terminated, truncated, None if all_valid else valid)
+        own = self._own_norm
+        if own is not None:
+            reward = own.step(raw, terminated, truncated, None if all_valid else valid)
+        elif self.normalizer is not None:
+            reward = self._user_normalize(raw, terminated, truncated, None if all_valid else valid)
         if self.clip is not None:
             reward = np.minimum(np.maximum(reward, self.clip[0]), self.clip[1])
         self._sums += matrix
@@ -225,6 +272,114 @@ class RewardPipeline:
         else:
             episode = {}
         return StepOutput(reward, raw, dict(zip(names, matrix, strict=True)), done, episode)
+
+    def step_single(
+        self,
+        obs: Any,
+        action: Any,
+        next_obs: Any,
+        env_reward: float,
+        terminated: bool,
+        truncated: bool,
+        info: Mapping[str, Any],
+    ) -> tuple[float, float, list[float], list[float] | None]:
+        """:meth:`step` for a pipeline bound to one env, on Python scalars (the fast path).
+
+        ``obs``, ``action`` and ``next_obs`` are batched (leading axis of size 1); the rest are
+        the single env's plain values. Returns ``(reward, raw, terms, episode_terms)`` with the
+        term values as lists in :attr:`names` order; ``episode_terms`` is None unless the episode
+        ended. The steps, the formulas and the state are those of :meth:`step`.
+        """
+        if self.num_envs != 1:
+            raise EnvInterfaceError(
+                f"RewardPipeline.step_single needs a pipeline bound to 1 env; this one is bound "
+                f"to {self.num_envs}. Call bind(1), or step() for a batch."
+            )
+        t = self._t
+        tr = Transition(
+            obs,
+            action,
+            next_obs,
+            np.array([env_reward], dtype=np.float64),
+            TRUE1 if terminated else FALSE1,
+            TRUE1 if truncated else FALSE1,
+            InfoView(info, "single", 1),
+            t,
+            self._prev_action,
+            TRUE1,
+            True,
+            terminated,
+        )
+        values = []
+        raw = 0.0
+        for name, term, shaping, w in self._plan:
+            try:
+                v = term(tr) if shaping is None else shaping[0].step_one(tr, shaping[1], name)
+            except Exception as err:  # costs nothing while no term raises
+                failure = report_term_failure(name, term, tr, err)
+                if failure is err:
+                    raise
+                raise failure from err
+            if type(v) is not float:
+                if type(v) is not np.ndarray or v.shape != (1,):
+                    v = as_float_array(v, 1, f"term {name!r}")
+                v = v.item()
+            values.append(v)
+            raw += w * v
+        if not math.isfinite(raw):
+            raw_a, matrix = self._handle_nonfinite(
+                np.array([raw]), np.array(values).reshape(-1, 1), tr
+            )
+            raw, values = raw_a.item(), matrix[:, 0].tolist()
+        own = self._own_norm
+        if own is not None:
+            reward = own.step_one(raw, terminated, truncated, True)
+        elif self.normalizer is not None:
+            reward = self._user_normalize(
+                np.array([raw]), tr.terminated, tr.truncated, None
+            ).item()
+        else:
+            reward = raw
+        if self.clip is not None:
+            reward = min(max(reward, self.clip[0]), self.clip[1])
+        sums = self._sums1
+        if sums is None:
+            sums = self._sums[:, 0].tolist()
+        sums = self._sums1 = [a + b for a, b in zip(sums, values, strict=True)]
+        self.global_step += 1
+        if self._needs_prev:
+            self._prev_action = np.array(action, dtype=np.float64, copy=True)
+        if terminated or truncated:
+            self.reset()
+            return reward, raw, values, sums
+        self._t = step_index1(t.item() + 1)
+        return reward, raw, values, None
+
+    def _user_normalize(
+        self,
+        raw: np.ndarray,
+        terminated: np.ndarray,
+        truncated: np.ndarray,
+        valid: np.ndarray | None,
+    ) -> np.ndarray:
+        norm = self.normalizer
+        assert norm is not None
+        out = np.asarray(norm.normalize(raw, terminated, truncated, valid), dtype=np.float64)
+        if out.shape != raw.shape:
+            raise TermShapeError(
+                f"the normalizer {norm!r} returned shape {out.shape} for {raw.shape[0]} envs at "
+                f"step {self.global_step}; normalize() must return one float per env, shape "
+                f"{raw.shape}."
+            )
+        finite = np.isfinite(out)
+        if np.count_nonzero(finite) != out.shape[0]:
+            i = int(np.argmin(finite))
+            raise NonFiniteRewardError(
+                f"the normalizer {norm!r} returned {float(out[i])!r} for env {i} at step "
+                f"{self.global_step} (its input was {float(raw[i])!r}). Fix the normalizer: it "
+                "must map finite rewards to finite rewards."
+            )
+        return out
 
     def _handle_nonfinite(
         self, raw: np.ndarray, matrix: np.ndarray, tr: Transition

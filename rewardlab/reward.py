@@ -23,12 +23,17 @@ from typing import Any
 
 import numpy as np
 
-from rewardlab.errors import InvalidParameterError, UnknownTermError
+from rewardlab.errors import (
+    InvalidParameterError,
+    RewardlabError,
+    TermEvaluationError,
+    UnknownTermError,
+)
 from rewardlab.shaping.potential_shaping import PotentialShaping
 from rewardlab.terms.base import FunctionTerm, Term
 from rewardlab.transition import Transition, as_float_array
 
-__all__ = ["NONFINITE_POLICIES", "Reward"]
+__all__ = ["NONFINITE_POLICIES", "Reward", "report_term_failure"]
 
 NONFINITE_POLICIES = ("raise", "warn", "zero")
 
@@ -77,8 +82,6 @@ class Reward(Mapping[str, Term]):
                     f"Reward: term {name!r} must be a rewardlab term or a function "
                     f"f(transition) -> array (N,), got {term!r}."
                 )
-            if isinstance(self._terms[name], PotentialShaping):
-                self._terms[name].name = name  # type: ignore[attr-defined]
         self._weights = {name: 1.0 for name in self._terms}
         for name, w in (weights or {}).items():
             if name not in self._terms:
@@ -172,10 +175,45 @@ class Reward(Mapping[str, Term]):
         n = tr.num_envs
         matrix = np.empty((len(self._terms), n))
         for k, (name, term) in enumerate(self._terms.items()):
-            v = term(tr) if compute is None else compute(name, term, tr)
-            if v.shape != (n,):
+            try:
+                v = term(tr) if compute is None else compute(name, term, tr)
+            except Exception as err:  # costs nothing while no term raises
+                failure = report_term_failure(name, term, tr, err)
+                if failure is err:
+                    raise
+                raise failure from err
+            if type(v) is not np.ndarray or v.shape != (n,):
                 v = as_float_array(v, n, f"term {name!r}")
             matrix[k] = v
         if not tr.all_valid:  # where, not multiply: terms may be NaN on autoreset steps
             matrix = np.where(tr.valid, matrix, 0.0)
         return np.dot(self._wvec, matrix), matrix
+
+
+def report_term_failure(name: str, term: Term, tr: Transition, err: Exception) -> Exception:
+    """The error to raise when term ``name`` raised ``err`` on the batch ``tr``.
+
+    A rewardlab error keeps its type, its message prefixed with the term and where; any other
+    exception becomes a :class:`~rewardlab.errors.TermEvaluationError` naming the term, the env
+    index (for a batch of several envs evaluated at once, the batch and its episode steps) and
+    the episode step. The caller re-raises ``err`` itself when it is returned, and raises anything
+    else ``from err`` so the original traceback stays.
+    """
+    n = tr.num_envs
+    steps = np.asarray(tr.t).tolist()
+    if n == 1:
+        at = f"env 0, episode step {steps[0]}"
+    else:
+        shown = steps if n <= 8 else f"{min(steps)} to {max(steps)}"
+        at = f"the batch of {n} envs evaluated at once (episode steps {shown})"
+    what = f"term {name!r}"
+    if isinstance(term, PotentialShaping):
+        what += f" (potential {term.potential!r})"
+    if isinstance(err, RewardlabError):
+        first = str(err.args[0]) if err.args else ""
+        err.args = (f"{what} at {at}: {first}", *err.args[1:])
+        return err
+    return TermEvaluationError(
+        f"{what} raised {type(err).__name__} at {at}: {err}. Fix the term or its inputs; the "
+        "original exception and its traceback are chained above."
+    )

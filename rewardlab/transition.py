@@ -24,7 +24,30 @@ import numpy as np
 
 from rewardlab.errors import EnvInterfaceError
 
-__all__ = ["InfoView", "Transition", "batch1", "take_rows"]
+__all__ = ["FALSE1", "TRUE1", "InfoView", "Transition", "batch1", "step_index1", "take_rows"]
+
+#: Read-only ``(1,)`` flags for single-env batches (shared, so they must never be written).
+TRUE1 = np.ones(1, dtype=bool)
+FALSE1 = np.zeros(1, dtype=bool)
+TRUE1.flags.writeable = False
+FALSE1.flags.writeable = False
+
+_STEPS = np.arange(4096, dtype=np.int64)
+_STEPS.flags.writeable = False
+
+
+def step_index1(t: int) -> np.ndarray:
+    """The read-only int64 ``(1,)`` array ``[t]`` (a view of a shared range: no allocation).
+
+    Example:
+        >>> step_index1(3).tolist(), step_index1(5000).tolist()
+        ([3], [5000])
+    """
+    if t < 4096:
+        return _STEPS[t : t + 1]
+    out = np.array([t], dtype=np.int64)
+    out.flags.writeable = False
+    return out
 
 
 def batch1(x: Any) -> Any:
@@ -36,6 +59,8 @@ def batch1(x: Any) -> Any:
     """
     if isinstance(x, np.ndarray):
         return x[None]
+    if isinstance(x, (int, float, np.generic)):
+        return np.array([x])
     if isinstance(x, Mapping):
         return {k: batch1(v) for k, v in x.items()}
     if isinstance(x, tuple):

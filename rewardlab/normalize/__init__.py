@@ -4,6 +4,8 @@
   never subtracts a mean; ``semantics`` selects Gymnasium's, SB3's, or the episodic reset rule.
 * :class:`RewardZScore` subtracts the running mean of raw rewards (not policy-neutral in episodic
   tasks; see its note).
+* :class:`Normalizer` is the protocol a reward pipeline calls (``normalize``, ``reset_returns``);
+  both classes satisfy it, and so can a user's own normalizer.
 * :class:`RunningStats` with :func:`update` / :func:`merge` is the mergeable (Chan et al.)
   statistics they share, as plain data.
 
@@ -18,8 +20,17 @@ Example:
 
 from __future__ import annotations
 
+from rewardlab.normalize.protocol import Normalizer
 from rewardlab.normalize.return_scaling import SEMANTICS, ReturnScaling
 from rewardlab.normalize.running_stats import RunningStats, merge, update
 from rewardlab.normalize.zscore import RewardZScore
 
-__all__ = ["SEMANTICS", "ReturnScaling", "RewardZScore", "RunningStats", "merge", "update"]
+__all__ = [
+    "SEMANTICS",
+    "Normalizer",
+    "ReturnScaling",
+    "RewardZScore",
+    "RunningStats",
+    "merge",
+    "update",
+]

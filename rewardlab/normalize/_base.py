@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from rewardlab.errors import InvalidParameterError
 from rewardlab.normalize._validate import Clip, raise_nonfinite_stats
 from rewardlab.normalize.running_stats import RunningStats, merge
@@ -16,7 +18,10 @@ class StatsNormalizer:
 
     Holds running statistics ``(μ, σ², n)`` as plain floats, the divisor ``√(σ² + ε)``, the
     optional clip of the output and the freeze flag; subclasses define what the statistics are
-    statistics *of* and how a step is normalized.
+    statistics *of* and how a step is normalized. Besides the checked ``normalize`` of the
+    :class:`~rewardlab.normalize.protocol.Normalizer` protocol they offer ``step`` (batched) and
+    ``step_one`` (one env, Python scalars): the same arithmetic without the input checks that the
+    reward pipeline has already made.
     """
 
     _epsilon: float
@@ -51,6 +56,22 @@ class StatsNormalizer:
     def frozen(self) -> bool:
         """When True, :meth:`normalize` does not update the statistics."""
         return self._frozen
+
+    def step(
+        self,
+        reward: np.ndarray,
+        terminated: np.ndarray,
+        truncated: np.ndarray,
+        valid: np.ndarray | None = None,
+    ) -> np.ndarray:  # pragma: no cover - abstract
+        """``normalize`` without input validation (float64 ``(N,)`` finite rewards, bool flags)."""
+        raise NotImplementedError
+
+    def step_one(
+        self, reward: float, terminated: bool, truncated: bool, valid: bool = True
+    ) -> float:  # pragma: no cover - abstract
+        """:meth:`step` for one env on Python scalars (the pipeline's single-env path)."""
+        raise NotImplementedError
 
     def freeze(self) -> None:
         """Stop updating the statistics (evaluation)."""

@@ -302,16 +302,30 @@ class ReturnScaling(StatsNormalizer):
                 f"with {n} accumulators."
             )
         if n == 1 and self._scalar_ok:
-            return self._normalize_one(
-                float(r[0]), bool(term[0]), bool(trunc[0]), True if ok is None else bool(ok[0])
-            )
+            one_ok = True if ok is None else bool(ok[0])
+            return np.array([self._step_one(g, float(r[0]), bool(term[0]), bool(trunc[0]), one_ok)])
         return self._normalize_many(g, r, term, trunc, ok)
 
-    def _normalize_one(self, r: float, term: bool, trunc: bool, ok: bool) -> np.ndarray:
+    def step_one(
+        self, reward: float, terminated: bool, truncated: bool, valid: bool = True
+    ) -> float:
+        """:meth:`step` for a single env on Python scalars (the reward pipeline's single-env path).
+
+        The same operations in the same order as the batched path, on Python floats, so the
+        numbers are identical (tested); the caller guarantees a finite ``reward``.
+        """
+        g = self._g
+        if g is None:
+            g = self._g = np.zeros(1, dtype=self._dtype)
+        if g.shape[0] != 1 or not self._scalar_ok:
+            ok = None if valid else np.zeros(1, dtype=bool)
+            out = self.step(np.array([reward]), np.array([terminated]), np.array([truncated]), ok)
+            return float(out[0])
+        return self._step_one(g, reward, terminated, truncated, valid)
+
+    def _step_one(self, g: np.ndarray, r: float, term: bool, trunc: bool, ok: bool) -> float:
         # Scalar twin of _normalize_many for N == 1 (float64): the same operations in the same
         # order on Python floats, so the numbers are identical (tested) at a fraction of the cost.
-        g = self._g
-        assert g is not None
         sem = self._semantics
         if sem == "gymnasium":
             if ok:
@@ -327,7 +341,7 @@ class ReturnScaling(StatsNormalizer):
             g[0] = 0.0 if (term or trunc) else seen
         else:
             if not ok:
-                return np.zeros(1)
+                return 0.0
             seen = float(g[0]) * self._gamma + r
             if not self._frozen:
                 self._commit_one(seen)
@@ -336,7 +350,7 @@ class ReturnScaling(StatsNormalizer):
         clip = self._clip
         if clip is not None:
             out = min(max(out, clip[0]), clip[1])
-        return np.array([out])
+        return out
 
     def _normalize_many(
         self,

@@ -107,15 +107,7 @@ class RewardZScore(StatsNormalizer):
         n = r.shape[0]
         clip = self._clip
         if n == 1:  # scalar path: the same operations on Python floats, identical numbers
-            x = float(r[0])
-            if ok is not None and not ok[0]:
-                return np.zeros(1)
-            if not self._frozen:
-                self._commit(*combine_moments(self._mean, self._var, self._count, x, 0.0, 1))
-            z = (x - self._mean) / self._scale
-            if clip is not None:
-                z = min(max(z, clip[0]), clip[1])
-            return np.array([z])
+            return np.array([self.step_one(float(r[0]), False, False, ok is None or bool(ok[0]))])
         skip = ok is not None and not ok.all()
         batch = r[ok] if skip else r
         if not self._frozen and batch.shape[0]:
@@ -130,6 +122,26 @@ class RewardZScore(StatsNormalizer):
             assert ok is not None
             out[~ok] = 0.0
         return out
+
+    def step_one(
+        self, reward: float, terminated: bool, truncated: bool, valid: bool = True
+    ) -> float:
+        """:meth:`step` for a single env on Python scalars (the reward pipeline's single-env path).
+
+        The caller guarantees a finite ``reward``; ``terminated`` and ``truncated`` do not matter.
+        """
+        if not valid:
+            return 0.0
+        if not self._frozen:
+            self._commit(*combine_moments(self._mean, self._var, self._count, reward, 0.0, 1))
+        z = (reward - self._mean) / self._scale
+        clip = self._clip
+        if clip is not None:
+            z = min(max(z, clip[0]), clip[1])
+        return z
+
+    def reset_returns(self, mask: np.ndarray | None = None) -> None:
+        """Nothing to do: z-scoring keeps no per-env episode state (see :class:`Normalizer`)."""
 
     def unnormalize(self, normalized: np.ndarray) -> np.ndarray:
         """``r̃ · √(σ² + ε) + μ`` with the current statistics: the raw reward, unless clipped."""

@@ -20,7 +20,7 @@ trajectory, not "both actions differ by the same F" (F depends on the action thr
 
 Example:
     >>> import numpy as np
-    >>> from rewardlab.transition import Transition
+    >>> from rewardlab.transition import Transition, step_index1
     >>> shaping = PotentialShaping(lambda obs: obs[:, 0], gamma=0.99)
     >>> tr = Transition.single(np.array([-1.0]), 0, np.array([-0.5]), 0.0, False, False)
     >>> round(float(shaping(tr)[0]), 10)   # 0.99·(−0.5) − (−1.0) = 0.505, not 0.495
@@ -38,26 +38,32 @@ import numpy as np
 
 from rewardlab._checks import check_gamma
 from rewardlab.errors import TermShapeError
-from rewardlab.shaping.potentials import Potential, as_potential
+from rewardlab.shaping.potentials import Potential, StatePotential, as_potential
 from rewardlab.terms.base import Term
-from rewardlab.transition import Transition
+from rewardlab.transition import Transition, step_index1
 
 __all__ = ["PotentialCache", "PotentialShaping", "shaping_reward"]
 
 
-def shaping_reward(
-    phi_t: np.ndarray, phi_tp1: np.ndarray, terminated_t: np.ndarray, gamma: float
-) -> np.ndarray:
-    """``F_t = γ·(1 − terminated_t)·Φ(s_{t+1}) − Φ(s_t)``, with ``Φ(s_{t+1})`` ignored if terminal.
+def shaping_reward(phi_t: Any, phi_tp1: Any, terminated_t: Any, gamma: float) -> Any:
+    """``F_t = γ·Φ(s_{t+1})·[not terminated_t] − Φ(s_t)``: the one definition of the formula.
 
-    A terminal next potential is replaced by 0 (not multiplied by 0), so a non-finite potential at
-    a terminal state does not leak into the reward.
+    The same expression serves both loop shapes: float64 ``(N,)`` arrays (``terminated_t`` a bool
+    array, or the plain ``False`` when no env terminated) and Python floats for a single env
+    (``terminated_t`` a bool). A terminal next potential is replaced by 0 (not multiplied by 0),
+    so a non-finite potential at a terminal state does not leak into the reward.
 
     Example:
         >>> shaping_reward(np.array([-1.0]), np.array([-0.5]), np.array([False]), 0.99).tolist()
         [0.505]
+        >>> shaping_reward(-1.0, -0.5, True, 0.99)
+        1.0
     """
-    return gamma * np.where(terminated_t, 0.0, phi_tp1) - phi_t
+    if terminated_t is True:
+        phi_tp1 = 0.0
+    elif terminated_t is not False:
+        phi_tp1 = np.where(terminated_t, 0.0, phi_tp1)
+    return gamma * phi_tp1 - phi_t
 
 
 class PotentialCache:
@@ -98,23 +104,44 @@ class PotentialShaping(Term):
     Note:
         Scaling the term by a weight ``w`` (``rl.Reward(..., weights={"shaping": w})``) is shaping
         with ``w·Φ``: still potential-based. Adding any non-potential term is not.
+
+    Note:
+        The term's name belongs to the :class:`~rewardlab.Reward` that holds it (one term object
+        may serve several rewards under different names); the pipeline passes it to
+        :meth:`step` and :meth:`step_one` for error messages.
     """
 
     potential_based = True
     bounded = True
 
     def __init__(self, potential: Any, gamma: float) -> None:
-        self.potential: Potential = as_potential(potential)
+        self.potential = potential
         self.gamma = check_gamma(gamma, "PotentialShaping")
-        self.name = "PotentialShaping"  # replaced by the term's name inside a Reward
 
-    def evaluate(self, obs: Any, t: np.ndarray, num_envs: int) -> np.ndarray:
-        """``Φ(obs, t)`` as float64 ``(N,)``; raises :class:`TermShapeError` on a wrong shape."""
-        raw = self.potential(obs, t)
-        phi = np.asarray(raw, dtype=np.float64)
+    @property
+    def potential(self) -> Potential:
+        """Φ, as a :class:`~rewardlab.shaping.potentials.Potential` (it may be replaced)."""
+        return self._potential
+
+    @potential.setter
+    def potential(self, potential: Any) -> None:
+        self._potential: Potential = as_potential(potential)
+        # A plain state potential ignores t: call its function directly and skip building t.
+        pot = self._potential
+        self._state_fn = pot.fn if type(pot) is StatePotential else None
+
+    def evaluate(
+        self, obs: Any, t: np.ndarray, num_envs: int, name: str = "PotentialShaping"
+    ) -> np.ndarray:
+        """``Φ(obs, t)`` as float64 ``(N,)``; raises :class:`TermShapeError` on a wrong shape.
+
+        ``name`` is the term's name in its reward, for the message.
+        """
+        fn = self._state_fn
+        phi = np.asarray(fn(obs) if fn is not None else self._potential(obs, t), dtype=np.float64)
         if phi.shape != (num_envs,):
             raise TermShapeError(
-                f"term {self.name!r}: the potential {self.potential!r} returned shape {phi.shape}; "
+                f"term {name!r}: the potential {self.potential!r} returned shape {phi.shape}; "
                 f"expected ({num_envs},), one value per env (observations have a leading env "
                 "axis: index with obs[..., i], reduce with .sum(-1))."
             )
@@ -127,7 +154,9 @@ class PotentialShaping(Term):
         phi_tp1 = self.evaluate(tr.next_obs, tr.t + 1, n)
         return np.where(tr.valid, shaping_reward(phi_t, phi_tp1, tr.terminated, self.gamma), 0.0)
 
-    def step(self, tr: Transition, cache: PotentialCache) -> tuple[np.ndarray, np.ndarray]:
+    def step(
+        self, tr: Transition, cache: PotentialCache, name: str = "PotentialShaping"
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Shaping for a batch using and refreshing ``cache``; returns ``(F, Φ(s_t))``.
 
         ``Φ(s_t)`` comes from the cache where the previous step of the same episode left it;
@@ -141,13 +170,14 @@ class PotentialShaping(Term):
             # the reset step refreshes the cache with Φ(s_0) without evaluating the final obs.
             need = ~cache.ok & tr.valid
             if np.count_nonzero(need):
-                phi_t = np.where(need, self.evaluate(tr.obs, tr.t, n), phi_t)
-        t_next = tr.t + 1 if tr.all_valid else np.where(tr.valid, tr.t + 1, 0)
-        phi_tp1 = self.evaluate(tr.next_obs, t_next, n)
-        if tr.any_terminated:
-            f = shaping_reward(phi_t, phi_tp1, tr.terminated, self.gamma)
+                phi_t = np.where(need, self.evaluate(tr.obs, tr.t, n, name), phi_t)
+        if self._state_fn is not None:  # Φ(s) ignores t
+            t_next = tr.t
         else:
-            f = self.gamma * phi_tp1 - phi_t
+            t_next = tr.t + 1 if tr.all_valid else np.where(tr.valid, tr.t + 1, 0)
+        phi_tp1 = self.evaluate(tr.next_obs, t_next, n, name)
+        terminated = tr.terminated if tr.any_terminated else False
+        f = shaping_reward(phi_t, phi_tp1, terminated, self.gamma)
         if not tr.all_valid:
             f = np.where(tr.valid, f, 0.0)
         cache.values = phi_tp1
@@ -155,6 +185,28 @@ class PotentialShaping(Term):
             cache.ok[:] = True
             cache.all_ok = True
         return f, phi_t
+
+    def step_one(
+        self, tr: Transition, cache: PotentialCache, name: str = "PotentialShaping"
+    ) -> float:
+        """:meth:`step` for a batch of one env (``valid``), returning ``F`` as a Python float.
+
+        The same cache and the same formula (:func:`shaping_reward`) on Python floats: the
+        single-env loop shape of the reward pipeline.
+        """
+        if cache.all_ok:
+            phi_t = cache.values.item()
+        else:
+            if cache.ok[0]:
+                phi_t = cache.values.item()
+            else:
+                phi_t = self.evaluate(tr.obs, tr.t, 1, name).item()
+            cache.ok[0] = True
+            cache.all_ok = True
+        t_next = tr.t if self._state_fn is not None else step_index1(tr.t.item() + 1)
+        phi_tp1 = self.evaluate(tr.next_obs, t_next, 1, name)
+        cache.values = phi_tp1
+        return shaping_reward(phi_t, phi_tp1.item(), tr.any_terminated, self.gamma)
 
     def _params(self) -> dict[str, Any]:
         return {"potential": self.potential, "gamma": self.gamma}

@@ -81,9 +81,12 @@ class ActionCost(Term):
                     f"ActionCost with costs= needs discrete actions of shape ({tr.num_envs},), "
                     f"got dtype {a.dtype} and shape {a.shape}."
                 )
+            # The lookup raises for a >= len(costs); negatives (which would wrap) are checked
+            # without a reduction (cheaper than a.min() on a hot path).
             try:
-                if a.min() >= 0:
-                    return self._neg_costs[a]
+                out = self._neg_costs[a]
+                if not (a.item() < 0 if a.shape[0] == 1 else np.count_nonzero(a < 0)):
+                    return out
             except IndexError:
                 pass
             bad = (a < 0) | (a >= self.costs.size)

@@ -23,8 +23,9 @@ import gymnasium as gym
 import numpy as np
 
 from rewardlab.errors import EnvInterfaceError
+from rewardlab.normalize import ReturnScaling
 from rewardlab.reward import Reward
-from rewardlab.transition import InfoView, batch1
+from rewardlab.transition import batch1
 from rewardlab.wrappers._common import (
     INFO_ENV,
     INFO_EPISODE_TERMS,
@@ -77,6 +78,7 @@ class RewardEnv(PipelineAccess, gym.Wrapper):
             obs_has_prev_action=obs_has_prev_action,
         )
         self.pipeline.bind(1)
+        self._names = self.pipeline.names
         self._obs: Any = None
 
     def reset(
@@ -86,30 +88,37 @@ class RewardEnv(PipelineAccess, gym.Wrapper):
         self._obs = batch1(obs)
         # A new episode restarts the normalizer's return accumulator, except with Gymnasium's
         # single-env NormalizeReward semantics, which never does on reset (reproduced as is).
-        self.pipeline.reset(returns=getattr(self.normalizer, "semantics", None) != "gymnasium")
+        norm = self.normalizer
+        gymnasium_single = isinstance(norm, ReturnScaling) and norm.semantics == "gymnasium"
+        self.pipeline.reset(returns=not gymnasium_single)
         return obs, info
 
     def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
         if self._obs is None:
             raise EnvInterfaceError("RewardEnv.step called before reset(); call env.reset() first.")
         obs, env_reward, terminated, truncated, info = self.env.step(action)
-        next_obs = batch1(obs)
-        out = self.pipeline.step(
+        next_obs = obs[None] if type(obs) is np.ndarray else batch1(obs)
+        terminated = bool(terminated)
+        truncated = bool(truncated)
+        env_reward = float(env_reward)
+        # the pipeline's single-env loop shape: the same arithmetic on Python scalars
+        reward, raw, values, episode = self.pipeline.step_single(
             self._obs,
-            batch1(action),
+            action[None] if type(action) is np.ndarray else batch1(action),
             next_obs,
-            np.array([float(env_reward)]),
-            np.array([bool(terminated)]),
-            np.array([bool(truncated)]),
-            InfoView(info, "single", 1),
+            env_reward,
+            terminated,
+            truncated,
+            info,
         )
         self._obs = next_obs
-        info[INFO_TERMS] = {k: float(v[0]) for k, v in out.terms.items()}
-        info[INFO_ENV] = float(env_reward)
-        info[INFO_RAW] = float(out.raw[0])
-        if out.episode_terms:
-            info[INFO_EPISODE_TERMS] = {k: float(v[0]) for k, v in out.episode_terms.items()}
-        return obs, float(out.reward[0]), terminated, truncated, info
+        names = self._names
+        info[INFO_TERMS] = dict(zip(names, values, strict=True))
+        info[INFO_ENV] = env_reward
+        info[INFO_RAW] = raw
+        if episode is not None:
+            info[INFO_EPISODE_TERMS] = dict(zip(names, episode, strict=True))
+        return obs, reward, terminated, truncated, info
 
 
 def _has_previous_action(env: Any) -> bool:
