@@ -129,16 +129,38 @@ def test_sb3_wrapper_matches_single_env_and_same_step_vector(num_envs):
             assert t1 == pytest.approx(t2, rel=1e-6)
 
 
-def test_normalized_single_env_equals_one_env_vector():
+@pytest.mark.parametrize(
+    "make_norm",
+    [
+        lambda: None,
+        lambda: rl.ReturnScaling(0.95),
+        lambda: rl.ReturnScaling(0.95, semantics="gymnasium"),
+        lambda: rl.ReturnScaling(0.95, semantics="sb3"),
+        lambda: rl.RewardZScore(clip=2.0),
+    ],
+)
+def test_single_env_fast_path_equals_one_env_vector(make_norm):
+    """RewardEnv runs the pipeline's single-env loop shape (Python scalars, step_single); a
+    one-env vector wrapper runs the batched one (arrays, step). Same numbers, step by step."""
     n_steps = 40
     actions = _actions(n_steps, 1)
-    ref, _ = single_env_trace(3, actions[:, 0], normalize=rl.ReturnScaling(0.95))
+    ref, ref_episodes = single_env_trace(3, actions[:, 0], normalize=make_norm())
     envs = SyncVectorEnv([make_drift], autoreset_mode=AutoresetMode.SAME_STEP)
-    wrapped = rl.wrap(envs, full_reward(), normalize=rl.ReturnScaling(0.95), lint=False)
+    wrapped = rl.wrap(envs, full_reward(), normalize=make_norm(), lint=False)
     wrapped.reset(seed=3)
+    episodes = []
     for k in range(n_steps):
-        _, r, *_ = wrapped.step(actions[k])
-        assert r[0] == pytest.approx(ref[k][0], rel=1e-12)
+        _, r, terminated, truncated, info = wrapped.step(actions[k])
+        r1, raw1, terms1, env1 = ref[k]
+        assert type(r1) is float and type(raw1) is float
+        assert r[0] == pytest.approx(r1, rel=1e-12, abs=1e-12)
+        assert info["reward_raw"][0] == pytest.approx(raw1, rel=1e-12, abs=1e-12)
+        assert {name: float(v[0]) for name, v in info["reward_terms"].items()} == terms1
+        assert info["reward_env"][0] == env1
+        if terminated[0] or truncated[0]:
+            episodes.append({n: float(v[0]) for n, v in info["episode_reward_terms"].items()})
+    assert len(episodes) >= 3
+    assert ref_episodes[: len(episodes)] == [pytest.approx(e, rel=1e-12) for e in episodes]
 
 
 def test_disabled_autoreset_with_reset_mask():
