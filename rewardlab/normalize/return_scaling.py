@@ -85,8 +85,11 @@ def advance_returns(
         seen = (returns * gamma * (1 - terminated) + reward).astype(returns.dtype, copy=False)
         return seen, seen
     seen = (returns * gamma + reward).astype(returns.dtype, copy=False)
+    done = terminated | truncated
+    if not np.count_nonzero(done):
+        return seen, seen  # nothing to zero: no copy
     carried = seen.copy()
-    carried[terminated | truncated] = 0
+    carried[done] = 0
     return seen, carried
 
 
@@ -376,16 +379,16 @@ class ReturnScaling(StatsNormalizer):
                 self._commit_batch(seen)
             self._g = carried
             return scale_rewards(r, self._scale, self._clip)
-        if ok.any():
-            seen, carried = advance_returns(g[ok], r[ok], term[ok], trunc[ok], self._gamma, sem)
+        if np.count_nonzero(ok):
+            # The accumulator is elementwise, so it is advanced for every env and kept only where
+            # ok; the statistics take the valid envs' values alone.
+            seen, carried = advance_returns(g, r, term, trunc, self._gamma, sem)
             if not self._frozen:
-                self._commit_batch(seen)
-            g = g.copy()
-            g[ok] = carried
-            self._g = g
+                self._commit_batch(seen[ok])
+            self._g = np.where(ok, carried, g)
         out = scale_rewards(r, self._scale, self._clip)
         if sem == "episodic":
-            out[~ok] = 0.0
+            out = np.where(ok, out, 0.0)
         return out
 
     # --- helpers around the hot path -----------------------------------------------------------

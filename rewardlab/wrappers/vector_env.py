@@ -126,7 +126,7 @@ class VectorRewardEnv(PipelineAccess, gym.vector.VectorWrapper):
         next_obs = obs
         view = InfoView(info, "vector", n)
         if self.mode == AutoresetMode.NEXT_STEP:
-            if self._autoreset.any():
+            if np.count_nonzero(self._autoreset):
                 valid = ~self._autoreset
             self._autoreset = terminated | truncated
         elif self.mode == AutoresetMode.SAME_STEP:
@@ -143,19 +143,15 @@ class VectorRewardEnv(PipelineAccess, gym.vector.VectorWrapper):
                 next_obs = take_rows(obs, rows, [_row(final, int(i)) for i in rows])
                 if "final_info" in info:
                     view = InfoView(info, "vector", n, info["final_info"], done)
+        env_r = np.asarray(env_reward, dtype=np.float64)
+        if env_r is env_reward:  # no conversion made a copy: keep the raw signal apart
+            env_r = env_r.copy()
         out = self.pipeline.step(
-            self._obs,
-            actions,
-            next_obs,
-            np.asarray(env_reward, dtype=np.float64),
-            terminated,
-            truncated,
-            view,
-            valid,
+            self._obs, actions, next_obs, env_r, terminated, truncated, view, valid
         )
         self._obs = obs
         info[INFO_TERMS] = out.terms
-        info[INFO_ENV] = np.array(env_reward, dtype=np.float64, copy=True)
+        info[INFO_ENV] = env_r
         info[INFO_RAW] = out.raw
         if out.episode_terms:
             info[INFO_EPISODE_TERMS] = out.episode_terms
