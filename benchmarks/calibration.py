@@ -7,6 +7,9 @@ table of false-positive rates on the honest runs and detection rates on the hack
 95 % intervals), then the per-case breakdown. Targets: false positives <= 5 %, detections >= 90 %.
 ``tests/test_calibration.py`` checks the same rates on other seeds.
 
+It times one side only (no comparison): the wall time printed is cold — it includes numba's
+import and compilation or on-disk cache load — and the engine uses its default thread count.
+
 Run: ``python benchmarks/calibration.py [--seeds N] [--budget F] [--json PATH]``. A script, not a
 test (about half a minute with numba).
 """
@@ -35,7 +38,10 @@ def main(argv: list[str] | None = None) -> int:
     print(report.table())
     print()
     print(report.case_table())
-    print(f"\n{len(report.runs)} runs and {len(report.groups)} study variants in {wall:.1f} s")
+    print(
+        f"\n{len(report.runs)} runs and {len(report.groups)} study variants in {wall:.1f} s "
+        "(cold: numba import and compilation or cache load included; default threads)"
+    )
     if args.json:
         with open(args.json, "w", encoding="utf-8") as f:
             json.dump(report.to_dict(), f, indent=1)

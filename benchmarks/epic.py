@@ -6,18 +6,28 @@ squared-distance reward (distance > 0). rewardlab's estimator evaluates each rew
 ``2 × 4,096 × 4,096`` transitions in chunks; the baseline measured in the same run is the direct
 loop that calls the reward once per canonicalization state. Target: under 2 s.
 
+Fair by construction (``benchmarks/timing.py``): the three timed sides (rewardlab with and
+without its bootstrap, the baseline) run interleaved in the same repeats, with BLAS/OpenMP pinned
+to one thread for all of them. Every call is timed end to end (sampling, reward evaluation,
+canonicalization; rewardlab's bootstrap where stated); there is nothing to compile, and one
+untimed call of each side first keeps page faults and allocator warm-up out of the medians.
+
 Run: ``python benchmarks/epic.py``. A script, not a test.
 """
 
 from __future__ import annotations
 
-import time
-from collections.abc import Callable
-from typing import Any
+from timing import interleaved, medians, pin_threads, thread_line
 
-import numpy as np
+pin_threads(1)  # before numpy: every side on one BLAS/OpenMP thread
 
-from rewardlab.epic import EpicEstimate, epic_distance, pearson_distance
+import argparse  # noqa: E402
+from collections.abc import Callable  # noqa: E402
+from typing import Any  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from rewardlab.epic import EpicEstimate, epic_distance, pearson_distance  # noqa: E402
 
 GAMMA = 0.99
 N, M = 4096, 4096
@@ -68,16 +78,10 @@ def baseline(r1: Reward, r2: Reward, seed: int = 0) -> float:
     return pearson_distance(canon(r1), canon(r2))
 
 
-def timed(fn: Callable[[], object], repeats: int) -> tuple[float, object]:
-    times, out = [], None
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return float(np.median(times)), out
-
-
 def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=3)
+    args = parser.parse_args()
     kw: dict[str, Any] = {
         "state_sampler": states,
         "action_sampler": actions,
@@ -85,32 +89,39 @@ def main() -> None:
         "n_mean_samples": M,
     }
     print(f"sample-based EPIC, {N:,} coverage samples x {M:,} mean samples, γ = {GAMMA}")
+    print(thread_line() + f"; warm (one untimed call each), medians of {args.repeats}, interleaved")
     for name, other in (
         ("shaped + rescaled (equivalent)", r_shaped),
         ("squared distance", r_square),
     ):
+        out: dict[str, object] = {}
 
-        def ours(o: Reward = other, boot: int = 1000) -> EpicEstimate:
-            return epic_distance(r_dist, o, GAMMA, n_bootstrap=boot, **kw)
+        def ours(o: Reward = other, boot: int = 1000, out: dict = out) -> None:
+            out[f"ours{boot}"] = epic_distance(r_dist, o, GAMMA, n_bootstrap=boot, **kw)
 
-        def base(o: Reward = other) -> float:
-            return baseline(r_dist, o)
+        def base(o: Reward = other, out: dict = out) -> None:
+            out["base"] = baseline(r_dist, o)
 
-        t_ours, est = timed(ours, 3)
-        t_nob, _ = timed(lambda: ours(boot=0), 3)
-        t_base, ref = timed(base, 1)
+        sides = {
+            "rewardlab": ours,
+            "rewardlab, no bootstrap": lambda ours=ours: ours(boot=0),
+            "base": base,
+        }
+        med = medians(interleaved(sides, repeats=args.repeats, warmup=1))
+        t_ours, t_nob, t_base = med["rewardlab"], med["rewardlab, no bootstrap"], med["base"]
+        est, ref = out["ours1000"], out["base"]
         assert isinstance(est, EpicEstimate) and isinstance(ref, float)
         print(
             f"\nvs {name}: distance {est.distance:.6f}, 95% CI [{est.ci[0]:.6f}, {est.ci[1]:.6f}]"
         )
         print(
-            f"  rewardlab: {t_ours:.3f} s median of 3 (without the 1,000-resample bootstrap: "
+            f"  rewardlab: {t_ours:.3f} s (without the 1,000-resample bootstrap: "
             f"{t_nob:.3f} s); target 2 s -> {t_ours / 2.0:.2f} of the budget"
         )
         print(
-            f"  baseline (one reward call per state): {t_base:.3f} s -> rewardlab is "
-            f"{t_base / t_ours:.1f}x faster; |difference of the point estimates| = "
-            f"{abs(ref - est.distance):.2e}"
+            f"  baseline (one reward call per state, no bootstrap): {t_base:.3f} s -> rewardlab "
+            f"is {t_base / t_ours:.1f}x faster with its bootstrap, {t_base / t_nob:.1f}x without; "
+            f"|difference of the point estimates| = {abs(ref - est.distance):.2e}"
         )
 
 

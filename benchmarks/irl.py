@@ -7,7 +7,8 @@ uniform start distributions, one-hot state features,
 known reward and both learners get its exact occupancy, each in its own convention
 (``imitation`` adds the final row ``D[H]`` to the occupancy; rewardlab does not, see
 :mod:`rewardlab.irl.forward`). Both run Adam with the same step size from a zero reward for the
-same number of iterations; time per iteration is the median over repeats. The final gap of each
+same number of iterations; time per iteration (a whole call — setup included — divided by its
+iterations, on both sides) is the median over repeats. The final gap of each
 is measured the same way, with rewardlab's exact forward passes: ``max_s |D_π(s) − D_E(s)|`` of
 the learned reward's soft-optimal policy against the expert (``Σ_{t<H}`` discounted occupancy).
 rewardlab's L-BFGS is timed too, to the convergence rule or to the gap that ``imitation`` reached.
@@ -15,8 +16,11 @@ rewardlab's L-BFGS is timed too, to the convergence rule or to the gap that ``im
 ``imitation`` pins old Gymnasium and SB3, so it is installed in a separate virtual environment
 (``--cache-dir``, default ``~/.cache/rewardlab-bench/imitation-venv``): ``pip install
 torch==2.13.0`` first (the CPU wheel), then ``pip install imitation``; its part runs there as a
-subprocess and reports timings as JSON. Threads are limited to one on both sides. Timing is not a
-test: these machines are shared and noisy.
+subprocess and reports timings as JSON. Fair by construction: the sides alternate in every repeat
+(rewardlab, then one imitation worker, then the other order in the next repeat), threads are
+limited to one on both sides, and every timed call is warm (each side runs a short untimed call
+first in its process; interpreter start and imports are never timed). Timing is not a test: these
+machines are shared and noisy.
 
 Run: python benchmarks/irl.py [--repeats 5] [--json results.json] [--skip-imitation]
 """
@@ -64,6 +68,7 @@ for name, case in spec["cases"].items():
     _, demo = mce_irl.mce_occupancy_measures(env, reward=r_true, discount=1.0)
 
     def run(n):
+        t0 = time.perf_counter()  # the whole call, as on rewardlab's side: setup included
         net = reward_nets.BasicRewardNet(env.observation_space, env.action_space,
                                          hid_sizes=[], use_action=False, use_done=False,
                                          use_next_state=False)
@@ -73,7 +78,6 @@ for name, case in spec["cases"].items():
         algo = mce_irl.MCEIRL(demo, env, net, rng=np.random.default_rng(0),
                               optimizer_kwargs={"lr": case["lr"]}, discount=1.0,
                               linf_eps=0.0, grad_l2_eps=0.0, log_interval=None)
-        t0 = time.perf_counter()
         visits = algo.train(max_iter=n)
         dt = time.perf_counter() - t0
         obs = th.as_tensor(env.observation_matrix, dtype=net.dtype)
@@ -218,51 +222,57 @@ def main() -> None:
         }
 
     results: dict[str, Any] = {"repeats": args.repeats}
-    first = {
-        k: time_rewardlab(p["mdp"], p["expert"], p["horizon"], p["n"], p["lr"], args.repeats)
-        for k, p in problems.items()
+    ours_times: dict[str, list[float]] = {k: [] for k in problems}
+    last: dict[str, Any] = {}
+    imitation: dict[str, Any] | None = None if args.skip_imitation else {}
+    py = None if args.skip_imitation else ensure_imitation(args.cache_dir)
+    spec = {
+        "repeats": 1,
+        "cases": {
+            k: {"file": p["file"], "horizon": p["horizon"], "iterations": p["n"], "lr": p["lr"]}
+            for k, p in problems.items()
+        },
     }
-    imitation: dict[str, Any] | None = None
-    if not args.skip_imitation:
-        py = ensure_imitation(args.cache_dir)
-        spec = {
-            "repeats": args.repeats,
-            "cases": {
-                k: {"file": p["file"], "horizon": p["horizon"], "iterations": p["n"], "lr": p["lr"]}
-                for k, p in problems.items()
-            },
-        }
-        env = dict(os.environ)
-        proc = subprocess.run(
-            [str(py), "-c", WORKER, json.dumps(spec)], capture_output=True, text=True, env=env
-        )
-        if proc.returncode != 0:
-            raise RuntimeError(f"the imitation worker failed:\n{proc.stderr[-4000:]}")
-        imitation = json.loads(proc.stdout.strip().splitlines()[-1])
-        results["imitation_versions"] = imitation.pop("versions")
-    second = {
-        k: time_rewardlab(p["mdp"], p["expert"], p["horizon"], p["n"], p["lr"], args.repeats)
-        for k, p in problems.items()
-    }
+    for rep in range(args.repeats):  # interleaved: the two sides alternate, order rotating
+        for side in ("rewardlab", "imitation") if rep % 2 == 0 else ("imitation", "rewardlab"):
+            if side == "rewardlab":
+                for k, p in problems.items():
+                    args_k = (p["mdp"], p["expert"], p["horizon"], p["n"], p["lr"])
+                    last[k] = time_rewardlab(*args_k, 1)
+                    ours_times[k] += last[k]["per_iter_s"]
+            elif imitation is not None and py is not None:
+                proc = subprocess.run(
+                    [str(py), "-c", WORKER, json.dumps(spec)],
+                    capture_output=True,
+                    text=True,
+                    env=dict(os.environ),
+                )
+                if proc.returncode != 0:
+                    raise RuntimeError(f"the imitation worker failed:\n{proc.stderr[-4000:]}")
+                got = json.loads(proc.stdout.strip().splitlines()[-1])
+                results["imitation_versions"] = got.pop("versions")
+                for k, v in got.items():
+                    entry = imitation.setdefault(k, {"per_iter_s": []})
+                    entry["per_iter_s"] += v["per_iter_s"]
+                    entry.update(reward=v["reward"], own_gap=v["own_gap"])
 
     print(
         "\nMCE IRL, Adam (same step size per problem), zero init, same iterations; medians of "
-        f"{2 * args.repeats} rewardlab and {args.repeats} imitation runs"
+        f"{args.repeats} interleaved repeats of each side, warm, one thread each"
     )
     header = (
         f"{'problem':<36} {'iters':>5} {'lr':>5} {'rewardlab':>12} {'imitation':>12} {'ratio':>7}"
     )
     print(header + f" {'gap rewardlab':>14} {'gap imitation':>14}")
     for name, p in problems.items():
-        times = first[name]["per_iter_s"] + second[name]["per_iter_s"]
-        ours = statistics.median(times)
-        gap_ours = common_gap(p["mdp"], second[name]["reward"], p["horizon"], p["expert"])
+        ours = statistics.median(ours_times[name])
+        gap_ours = common_gap(p["mdp"], last[name]["reward"], p["horizon"], p["expert"])
         row: dict[str, Any] = {
             "iterations": p["n"],
             "learning_rate": p["lr"],
             "rewardlab_per_iter_s": ours,
             "rewardlab_gap": gap_ours,
-            "rewardlab_own_gap": second[name]["own_gap"],
+            "rewardlab_own_gap": last[name]["own_gap"],
         }
         line = f"{name:<36} {p['n']:>5} {p['lr']:>5} {ours * 1e6:>10.0f}µs"
         target = gap_ours

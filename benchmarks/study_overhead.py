@@ -9,6 +9,12 @@ episodes, timed three ways in one run:
           bookkeeping, statistics and report included);
   study2  the same study with 2 workers.
 
+Fair by construction (``benchmarks/timing.py``): the three sides run interleaved in every repeat
+(order rotating), every training uses one torch thread and one BLAS thread (study2 runs two such
+processes at once: that is the speed-up it measures), and every side is timed cold per call —
+each includes building its envs and models, the studies also their store, worker start and
+report; imports are done once beforehand and not timed.
+
 Reported: medians over ``--repeats`` repeats, the overhead ``study1 / plain − 1`` (target ≤ 2 %)
 and the speed-up ``study1 / study2`` (target ≥ 1.7× on 2 free cores). Timing is not a test: these
 machines are shared and noisy — run it on an otherwise idle machine.
@@ -18,14 +24,18 @@ Run: python benchmarks/study_overhead.py [--budget 20000] [--repeats 3]
 
 from __future__ import annotations
 
-import argparse
-import statistics
-import tempfile
-import time
+from timing import pin_threads, thread_line
 
-import gymnasium as gym
+pin_threads(1)  # before numpy and torch; inherited by the study's worker processes
 
-import rewardlab as rl
+import argparse  # noqa: E402
+import statistics  # noqa: E402
+import tempfile  # noqa: E402
+import time  # noqa: E402
+
+import gymnasium as gym  # noqa: E402
+
+import rewardlab as rl  # noqa: E402
 
 SEEDS = [0, 1, 2, 3]
 REWARD = {"terms": {"task": {"type": "env_reward"}, "alive": {"type": "alive_bonus", "bonus": 0.1}}}
@@ -84,13 +94,19 @@ def main() -> None:
     parser.add_argument("--budget", type=int, default=20_000, help="env steps per run")
     parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args()
-    times: dict[str, list[float]] = {"plain": [], "study1": [], "study2": []}
-    for _ in range(args.repeats):
-        times["plain"].append(plain(args.budget))
-        times["study1"].append(studied(args.budget, 1))
-        times["study2"].append(studied(args.budget, 2))
+    sides = {
+        "plain": lambda: plain(args.budget),
+        "study1": lambda: studied(args.budget, 1),
+        "study2": lambda: studied(args.budget, 2),
+    }
+    times: dict[str, list[float]] = {k: [] for k in sides}
+    names = list(sides)
+    for k in range(args.repeats):  # interleaved, order rotating; each side times itself
+        for name in names[k % len(names) :] + names[: k % len(names)]:
+            times[name].append(sides[name]())
     med = {k: statistics.median(v) for k, v in times.items()}
     print(f"4 runs of A2C on CartPole-v1, {args.budget} steps each; medians of {args.repeats}")
+    print(thread_line() + "; torch threads 1 per training")
     for k, v in med.items():
         print(f"  {k:7s} {v:8.2f} s   (all: {', '.join(f'{x:.2f}' for x in times[k])})")
     print(f"overhead of a study over the plain script: {med['study1'] / med['plain'] - 1:+.1%}")

@@ -17,26 +17,37 @@ broken at random, α = 0.1, γ = 0.99, ε linear from 1 to 0.05 over 50,000 step
         c4  numba, already compiled in this process (steady state, for reference)
         c5  rewardlab's numpy fallback (``engine="numpy"``), once
 
-Medians over ``--repeats`` runs; ratios are time(a or b) / time(c). Timing is not a test: these
-machines are shared and noisy. A sanity line shows that every variant learned (mean over seeds of
-max_a Q(s₀, a); the random streams differ, so values agree only statistically).
+Medians over ``--repeats`` repeats; ratios are time(a or b) / time(c). Fair by construction
+(``benchmarks/timing.py``): every variant runs once in each repeat, in an order that rotates
+between repeats; BLAS/OpenMP are pinned to one thread for every process, and the baselines (a), (b)
+are single-threaded, so they are compared only with one-thread rewardlab variants — c3 (2 threads)
+is compared with c2, its one-thread twin. Warm or cold is in each variant's name: c1 includes
+numba's import and compilation, c2/c3 its import and cache load, c4 none of these; (a), (b) are
+plain Python/NumPy with nothing to warm. Timing is not a test: these machines are shared and
+noisy. A sanity line shows that every variant learned (mean over seeds of max_a Q(s₀, a); the
+random streams differ, so values agree only statistically).
 
 Run: python benchmarks/tabular_engine.py [--repeats 3] [--naive-seeds 2] [--naive-steps 10000]
 """
 
 from __future__ import annotations
 
-import argparse
-import json
-import os
-import statistics
-import subprocess
-import sys
-import tempfile
-import time
+from timing import pin_threads, thread_line
 
-import gymnasium as gym
-import numpy as np
+pin_threads(1)  # before numpy, and inherited by the child processes
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import os  # noqa: E402
+import statistics  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+import tempfile  # noqa: E402
+import time  # noqa: E402
+from collections.abc import Callable  # noqa: E402
+
+import gymnasium as gym  # noqa: E402
+import numpy as np  # noqa: E402
 
 SEEDS, STEPS = 64, 100_000
 ALPHA, GAMMA, EPS0, EPS1, DECAY, LIMIT = 0.1, 0.99, 1.0, 0.05, 50_000, 200
@@ -171,40 +182,50 @@ def main() -> None:
         f"{os.cpu_count()} CPUs; medians of {args.repeats}"
     )
 
-    def median(results: list[tuple[float, float]], scale: float = 1.0) -> tuple[float, float]:
-        return statistics.median(r[0] for r in results) * scale, results[0][1]
-
+    print(thread_line() + "; rewardlab threads=1 unless the variant says otherwise")
     scale = SEEDS * STEPS / (args.naive_seeds * args.naive_steps)
-    rep = range(args.repeats)
-    rows = {
-        "a  naive per-seed loop (extrapolated)": median(
-            [naive(args.naive_seeds, args.naive_steps) for _ in rep], scale
-        ),
-        "b  numpy, vectorized across seeds": median([vectorized(SEEDS, STEPS) for _ in rep]),
-    }
+    results: dict[str, list[tuple[float, float]]] = {}
     with tempfile.TemporaryDirectory() as root:
-        empty = [fresh_process(os.path.join(root, f"empty{i}"), 1) for i in rep]
-        rows["c1 rewardlab numba, no disk cache"] = median(empty)
         warm_dir = os.path.join(root, "warm")
-        fresh_process(warm_dir, 1)  # fills the cache
-        rows["c2 rewardlab numba, warm disk cache"] = median(
-            [fresh_process(warm_dir, 1) for _ in rep]
-        )
+        fresh_process(warm_dir, 1)  # fills the on-disk cache (untimed)
+        engine(SEEDS, 10, "numba", 1)  # compiles in this process for c4 (untimed)
+        cold = iter(range(10**6))
+
+        def naive_scaled() -> tuple[float, float]:
+            sec, q0 = naive(args.naive_seeds, args.naive_steps)
+            return sec * scale, q0
+
+        sides: dict[str, Callable[[], tuple[float, float]]] = {
+            "a  naive per-seed loop (extrapolated)": naive_scaled,
+            "b  numpy, vectorized across seeds": lambda: vectorized(SEEDS, STEPS),
+            "c1 rewardlab numba, no disk cache": lambda: fresh_process(
+                os.path.join(root, f"empty{next(cold)}"), 1
+            ),
+            "c2 rewardlab numba, warm disk cache": lambda: fresh_process(warm_dir, 1),
+            "c4 rewardlab numba, compiled in-process": lambda: engine(SEEDS, STEPS, "numba", 1),
+        }
         if (os.cpu_count() or 1) >= 2:
-            rows["c3 rewardlab numba, warm cache, threads=2"] = median(
-                [fresh_process(warm_dir, 2) for _ in rep]
+            sides["c3 rewardlab numba, warm cache, threads=2"] = lambda: fresh_process(
+                warm_dir, 2
             )
-        engine(SEEDS, 10, "numba", 1)  # compile in this process
-        rows["c4 rewardlab numba, compiled in-process"] = median(
-            [engine(SEEDS, STEPS, "numba", 1) for _ in rep]
-        )
-        rows["c5 rewardlab numpy fallback (1 run)"] = fresh_process(warm_dir, 1, "numpy")
+        names = list(sides)
+        for k in range(args.repeats):  # interleaved: every side once per repeat, rotating
+            for name in names[k % len(names) :] + names[: k % len(names)]:
+                results.setdefault(name, []).append(sides[name]())
+        once = fresh_process(warm_dir, 1, "numpy")
+    order = sorted(results, key=lambda n: n[:2])
+    rows = {n: (statistics.median(r[0] for r in results[n]), results[n][0][1]) for n in order}
+    rows["c5 rewardlab numpy fallback (1 run)"] = once
     ta = rows["a  naive per-seed loop (extrapolated)"][0]
     tb = rows["b  numpy, vectorized across seeds"][0]
     print(f"(a) measured on {args.naive_seeds} seeds × {args.naive_steps:,} steps, × {scale:g}")
     print(f"{'variant':44s} {'seconds':>9s} {'a/this':>8s} {'b/this':>8s} {'mean max Q(s0)':>15s}")
     for name, (sec, q0) in rows.items():
         shown = "(subset)" if name.startswith("a ") else f"{q0:.4f}"
+        if name.startswith("c3"):  # 2 threads: compared with its one-thread twin only
+            c2 = rows["c2 rewardlab numba, warm disk cache"][0]
+            print(f"{name:44s} {sec:9.3f} {'-':>8s} {'-':>8s} {shown:>15s}  {c2 / sec:.2f}x c2")
+            continue
         print(f"{name:44s} {sec:9.3f} {ta / sec:8.1f} {tb / sec:8.1f} {shown:>15s}")
 
 

@@ -5,23 +5,28 @@ Measures steps per second of
   * the env wrapped by rewardlab with env reward + potential shaping + action cost + ReturnScaling,
   * the env wrapped by Gymnasium's own NormalizeReward alone (for comparison),
 on (a) a single CartPole-v1 and (b) Gymnasium's native vector CartPole with 8 and 256 envs.
-Variants are interleaved and repeated; medians are reported with the overhead ratio
-``time(wrapped) / time(raw) − 1``. Timing is not a test: these machines are shared and noisy.
+Fair by construction (``benchmarks/timing.py``): the variants are interleaved in every repeat
+(the order rotates between repeats), all run in one process on one BLAS/OpenMP thread, each
+replays the same actions from the same seed, and all are warm (one untimed pass of each first).
+Medians are reported with the overhead ratio ``time(wrapped) / time(raw) − 1``. Timing is not a
+test: these machines are shared and noisy.
 
 Run: python benchmarks/wrapper_overhead.py [--repeats 7] [--steps 20000]
 """
 
 from __future__ import annotations
 
-import argparse
-import statistics
-import time
-import warnings
+from timing import interleaved, medians, pin_threads, thread_line
 
-import gymnasium as gym
-import numpy as np
+pin_threads(1)  # before numpy
 
-import rewardlab as rl
+import argparse  # noqa: E402
+import warnings  # noqa: E402
+
+import gymnasium as gym  # noqa: E402
+import numpy as np  # noqa: E402
+
+import rewardlab as rl  # noqa: E402
 
 
 def pole_angle_potential(obs):
@@ -56,24 +61,20 @@ def make_vector(kind: str, n: int) -> gym.vector.VectorEnv:
     return envs
 
 
-def time_single(env: gym.Env, actions: list[int]) -> float:
+def time_single(env: gym.Env, actions: list[int]) -> None:
     env.reset(seed=0)
     step = env.step
-    t0 = time.perf_counter()
     for a in actions:
         _, _, terminated, truncated, _ = step(a)
         if terminated or truncated:
             env.reset()
-    return (time.perf_counter() - t0) / len(actions)
 
 
-def time_vector(envs: gym.vector.VectorEnv, actions: np.ndarray) -> float:
+def time_vector(envs: gym.vector.VectorEnv, actions: np.ndarray) -> None:
     envs.reset(seed=0)
     step = envs.step
-    t0 = time.perf_counter()
     for a in actions:
         step(a)
-    return (time.perf_counter() - t0) / len(actions)
 
 
 def main() -> None:
@@ -91,22 +92,18 @@ def main() -> None:
         ("vector CartPole, 256 envs", 256, 1000),
     ]
     for label, n, steps in settings:
-        times: dict[str, list[float]] = {k: [] for k in kinds}
         if n is None:
             actions = rng.integers(0, 2, size=steps).tolist()
             envs = {k: make_single(k) for k in kinds}
-            for _ in range(args.repeats):
-                for k in kinds:
-                    times[k].append(time_single(envs[k], actions))
+            sides = {k: (lambda e=envs[k], a=actions: time_single(e, a)) for k in kinds}
         else:
             actions = rng.integers(0, 2, size=(steps, n))
             venvs = {k: make_vector(k, n) for k in kinds}
-            for _ in range(args.repeats):
-                for k in kinds:
-                    times[k].append(time_vector(venvs[k], actions))
-        med = {k: statistics.median(v) for k, v in times.items()}
+            sides = {k: (lambda e=venvs[k], a=actions: time_vector(e, a)) for k in kinds}
+        med = medians(interleaved(sides, repeats=args.repeats, warmup=1))
         for k in kinds:
-            rows.append((label, k, med[k], med[k] / med["raw"] - 1.0))
+            rows.append((label, k, med[k] / steps, med[k] / med["raw"] - 1.0))
+    print(thread_line() + f"; warm; medians of {args.repeats} interleaved repeats")
     print(f"{'setting':28s} {'variant':28s} {'µs/step':>9s} {'steps/s':>10s} {'overhead':>9s}")
     for label, k, t, over in rows:
         print(f"{label:28s} {k:28s} {t * 1e6:9.2f} {1 / t:10.0f} {over:+9.1%}")

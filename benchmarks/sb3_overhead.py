@@ -1,0 +1,72 @@
+"""End to end: what rewardlab's reward pipeline costs an SB3 PPO training, as a user feels it.
+
+SB3 PPO (default hyperparameters, ``MlpPolicy``) on CartPole-v1 with 8 ``DummyVecEnv`` envs for
+``--steps`` env steps (default 20,000), trained two ways:
+
+  plain      ``PPO("MlpPolicy", venv)`` on the env's own reward;
+  rewardlab  the same on ``rl.wrap(venv, reward, normalize=rl.ReturnScaling(0.99))`` with the
+             reward of ``benchmarks/wrapper_overhead.py`` (env reward + potential shaping +
+             action cost, ReturnScaling, every info key).
+
+Each timed call is a whole training: building the vector env (and the wrapper), the model and
+``learn``. Fair by construction (``benchmarks/timing.py``): the two sides are interleaved in the
+same repeats, torch and BLAS run on one thread on both sides, and both are warm (one untimed
+short training of each first: imports, torch's first-call costs). Reported: medians and the
+overhead ``rewardlab / plain − 1`` (target ≤ 3 %). Timing is not a test: machines are shared and
+noisy.
+
+Run: python benchmarks/sb3_overhead.py [--repeats 3] [--steps 20000]
+"""
+
+from __future__ import annotations
+
+from timing import interleaved, medians, pin_threads, thread_line
+
+pin_threads(1)  # before numpy and torch
+
+import argparse  # noqa: E402
+import warnings  # noqa: E402
+
+import torch  # noqa: E402
+from stable_baselines3 import PPO  # noqa: E402
+from stable_baselines3.common.env_util import make_vec_env  # noqa: E402
+from wrapper_overhead import reward  # noqa: E402
+
+import rewardlab as rl  # noqa: E402
+
+N_ENVS = 8
+
+
+def train(kind: str, steps: int, seed: int = 0) -> None:
+    venv = make_vec_env("CartPole-v1", n_envs=N_ENVS, seed=seed)
+    if kind == "rewardlab":
+        venv = rl.wrap(venv, reward(), normalize=rl.ReturnScaling(gamma=0.99), learner_gamma=0.99)
+    model = PPO("MlpPolicy", venv, seed=seed, device="cpu", verbose=0)
+    model.learn(total_timesteps=steps)
+    venv.close()
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--steps", type=int, default=20_000)
+    args = parser.parse_args()
+    warnings.simplefilter("ignore")
+    torch.set_num_threads(1)
+    for kind in ("plain", "rewardlab"):  # warm-up, untimed
+        train(kind, 2 * 64 * N_ENVS)
+    sides = {k: (lambda k=k: train(k, args.steps)) for k in ("plain", "rewardlab")}
+    times = interleaved(sides, repeats=args.repeats, warmup=0)
+    med = medians(times)
+    print(
+        f"SB3 PPO, CartPole-v1, {N_ENVS} DummyVecEnv envs, {args.steps:,} steps per training; "
+        f"warm; medians of {args.repeats} interleaved repeats"
+    )
+    print(thread_line() + f"; torch threads {torch.get_num_threads()}")
+    for k, v in med.items():
+        print(f"  {k:10s} {v:8.2f} s   (all: {', '.join(f'{x:.2f}' for x in times[k])})")
+    print(f"overhead of the rewardlab pipeline: {med['rewardlab'] / med['plain'] - 1:+.1%}")
+
+
+if __name__ == "__main__":
+    main()
