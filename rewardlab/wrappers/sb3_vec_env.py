@@ -93,7 +93,7 @@ class RewardVecEnv(PipelineAccess, VecEnvWrapper):
         )
         terminated = dones & ~truncated
         next_obs = obs
-        if dones.any():
+        if np.count_nonzero(dones):
             rows = np.flatnonzero(dones)
             missing = [int(i) for i in rows if "terminal_observation" not in infos[i]]
             if missing:
@@ -114,10 +114,20 @@ class RewardVecEnv(PipelineAccess, VecEnvWrapper):
         )
         self._obs = obs
         self._original_reward = env_reward
-        for i, info in enumerate(infos):
-            info[INFO_TERMS] = {k: float(v[i]) for k, v in out.terms.items()}
-            info[INFO_ENV] = float(env_reward[i])
-            info[INFO_RAW] = float(out.raw[i])
-            if out.done[i]:
-                info[INFO_EPISODE_TERMS] = {k: float(v[i]) for k, v in out.episode_terms.items()}
+        # one tolist() per array, then plain Python per sub-env
+        names = list(out.terms)
+        per_env = list(zip(*(v.tolist() for v in out.terms.values()), strict=True))
+        episode = (
+            list(zip(*(v.tolist() for v in out.episode_terms.values()), strict=True))
+            if out.episode_terms
+            else None
+        )
+        for i, (info, env_r, raw, done) in enumerate(
+            zip(infos, env_reward.tolist(), out.raw.tolist(), out.done.tolist(), strict=True)
+        ):
+            info[INFO_TERMS] = dict(zip(names, per_env[i], strict=True))
+            info[INFO_ENV] = env_r
+            info[INFO_RAW] = raw
+            if done and episode is not None:
+                info[INFO_EPISODE_TERMS] = dict(zip(names, episode[i], strict=True))
         return obs, out.reward.astype(np.float32), dones, infos
