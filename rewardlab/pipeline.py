@@ -187,8 +187,12 @@ class RewardPipeline:
             self._sums1 = None
         else:
             self._fold_sums1()
-            self._t = np.where(mask, 0, self._t)
-            self._sums[:, mask] = 0.0
+            # copyto(where=): half the cost of np.where or boolean-mask assignment
+            if self._t.flags.writeable:  # step() made it and nothing else holds it
+                np.copyto(self._t, 0, where=mask)
+            else:
+                self._t = np.where(mask, 0, self._t)
+            np.copyto(self._sums, 0.0, where=mask)
         for c in self._caches.values():
             c.invalidate(mask)
 
@@ -264,7 +268,9 @@ class RewardPipeline:
         else:
             done = done & valid
             any_done = bool(np.count_nonzero(done))
-            self._t = np.where(valid, self._t + 1, 0)
+            t = self._t + 1
+            np.copyto(t, 0, where=~valid)
+            self._t = t
         names = self._names
         if any_done:
             episode = dict(zip(names, self._sums.copy(), strict=True))

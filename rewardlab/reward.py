@@ -185,8 +185,8 @@ class Reward(Mapping[str, Term]):
             if type(v) is not np.ndarray or v.shape != (n,):
                 v = as_float_array(v, n, f"term {name!r}")
             matrix[k] = v
-        if not tr.all_valid:  # where, not multiply: terms may be NaN on autoreset steps
-            matrix = np.where(tr.valid, matrix, 0.0)
+        if not tr.all_valid:  # set, not multiply: terms may be NaN on autoreset steps
+            np.copyto(matrix, 0.0, where=~tr.valid)
         return np.dot(self._wvec, matrix), matrix
 
 

@@ -379,16 +379,18 @@ class ReturnScaling(StatsNormalizer):
                 self._commit_batch(seen)
             self._g = carried
             return scale_rewards(r, self._scale, self._clip)
+        skipped = ~ok
         if np.count_nonzero(ok):
             # The accumulator is elementwise, so it is advanced for every env and kept only where
             # ok; the statistics take the valid envs' values alone.
             seen, carried = advance_returns(g, r, term, trunc, self._gamma, sem)
             if not self._frozen:
                 self._commit_batch(seen[ok])
-            self._g = np.where(ok, carried, g)
+            np.copyto(carried, g, where=skipped)  # carried is a fresh array
+            self._g = carried
         out = scale_rewards(r, self._scale, self._clip)
         if sem == "episodic":
-            out = np.where(ok, out, 0.0)
+            np.copyto(out, 0.0, where=skipped)
         return out
 
     # --- helpers around the hot path -----------------------------------------------------------

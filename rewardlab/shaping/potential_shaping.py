@@ -179,7 +179,7 @@ class PotentialShaping(Term):
         terminated = tr.terminated if tr.any_terminated else False
         f = shaping_reward(phi_t, phi_tp1, terminated, self.gamma)
         if not tr.all_valid:
-            f = np.where(tr.valid, f, 0.0)
+            np.copyto(f, 0.0, where=~tr.valid)  # f is a fresh array
         cache.values = phi_tp1
         if not cache.all_ok:
             cache.ok[:] = True
