@@ -84,3 +84,12 @@ class ConvergenceError(RewardlabError, ArithmeticError):
 
 class WorkerCrashError(RewardlabError, RuntimeError):
     """A worker process died (crash, out of memory, or a script without a ``__main__`` guard)."""
+
+
+class TermEvaluationError(RewardlabError, RuntimeError):
+    """A reward term (or its potential) raised while it was evaluated.
+
+    The message names the term, the env index (or the batch of envs, for a batched evaluation)
+    and the episode step; the original exception is chained (``raise ... from err``) and shown
+    below it in the traceback.
+    """

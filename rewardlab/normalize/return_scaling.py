@@ -85,8 +85,11 @@ def advance_returns(
         seen = (returns * gamma * (1 - terminated) + reward).astype(returns.dtype, copy=False)
         return seen, seen
     seen = (returns * gamma + reward).astype(returns.dtype, copy=False)
+    done = terminated | truncated
+    if not np.count_nonzero(done):
+        return seen, seen  # nothing to zero: no copy
     carried = seen.copy()
-    carried[terminated | truncated] = 0
+    carried[done] = 0
     return seen, carried
 
 
@@ -302,16 +305,30 @@ class ReturnScaling(StatsNormalizer):
                 f"with {n} accumulators."
             )
         if n == 1 and self._scalar_ok:
-            return self._normalize_one(
-                float(r[0]), bool(term[0]), bool(trunc[0]), True if ok is None else bool(ok[0])
-            )
+            one_ok = True if ok is None else bool(ok[0])
+            return np.array([self._step_one(g, float(r[0]), bool(term[0]), bool(trunc[0]), one_ok)])
         return self._normalize_many(g, r, term, trunc, ok)
 
-    def _normalize_one(self, r: float, term: bool, trunc: bool, ok: bool) -> np.ndarray:
+    def step_one(
+        self, reward: float, terminated: bool, truncated: bool, valid: bool = True
+    ) -> float:
+        """:meth:`step` for a single env on Python scalars (the reward pipeline's single-env path).
+
+        The same operations in the same order as the batched path, on Python floats, so the
+        numbers are identical (tested); the caller guarantees a finite ``reward``.
+        """
+        g = self._g
+        if g is None:
+            g = self._g = np.zeros(1, dtype=self._dtype)
+        if g.shape[0] != 1 or not self._scalar_ok:
+            ok = None if valid else np.zeros(1, dtype=bool)
+            out = self.step(np.array([reward]), np.array([terminated]), np.array([truncated]), ok)
+            return float(out[0])
+        return self._step_one(g, reward, terminated, truncated, valid)
+
+    def _step_one(self, g: np.ndarray, r: float, term: bool, trunc: bool, ok: bool) -> float:
         # Scalar twin of _normalize_many for N == 1 (float64): the same operations in the same
         # order on Python floats, so the numbers are identical (tested) at a fraction of the cost.
-        g = self._g
-        assert g is not None
         sem = self._semantics
         if sem == "gymnasium":
             if ok:
@@ -327,7 +344,7 @@ class ReturnScaling(StatsNormalizer):
             g[0] = 0.0 if (term or trunc) else seen
         else:
             if not ok:
-                return np.zeros(1)
+                return 0.0
             seen = float(g[0]) * self._gamma + r
             if not self._frozen:
                 self._commit_one(seen)
@@ -336,7 +353,7 @@ class ReturnScaling(StatsNormalizer):
         clip = self._clip
         if clip is not None:
             out = min(max(out, clip[0]), clip[1])
-        return np.array([out])
+        return out
 
     def _normalize_many(
         self,
@@ -362,16 +379,18 @@ class ReturnScaling(StatsNormalizer):
                 self._commit_batch(seen)
             self._g = carried
             return scale_rewards(r, self._scale, self._clip)
-        if ok.any():
-            seen, carried = advance_returns(g[ok], r[ok], term[ok], trunc[ok], self._gamma, sem)
+        skipped = ~ok
+        if np.count_nonzero(ok):
+            # The accumulator is elementwise, so it is advanced for every env and kept only where
+            # ok; the statistics take the valid envs' values alone.
+            seen, carried = advance_returns(g, r, term, trunc, self._gamma, sem)
             if not self._frozen:
-                self._commit_batch(seen)
-            g = g.copy()
-            g[ok] = carried
-            self._g = g
+                self._commit_batch(seen[ok])
+            np.copyto(carried, g, where=skipped)  # carried is a fresh array
+            self._g = carried
         out = scale_rewards(r, self._scale, self._clip)
         if sem == "episodic":
-            out[~ok] = 0.0
+            np.copyto(out, 0.0, where=skipped)
         return out
 
     # --- helpers around the hot path -----------------------------------------------------------
