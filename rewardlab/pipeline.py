@@ -205,7 +205,7 @@ class RewardPipeline:
         cache = self._caches.get(name)
         if cache is not None:
             assert isinstance(term, PotentialShaping)
-            return term.step(tr, cache, name)[0]
+            return term.step(tr, cache)[0]
         return term(tr)
 
     def step(
@@ -320,7 +320,7 @@ class RewardPipeline:
         raw = 0.0
         for name, term, shaping, w in self._plan:
             try:
-                v = term(tr) if shaping is None else shaping[0].step_one(tr, shaping[1], name)
+                v = term(tr) if shaping is None else shaping[0].step_one(tr, shaping[1])
             except Exception as err:  # costs nothing while no term raises
                 failure = report_term_failure(name, term, tr, err)
                 if failure is err:

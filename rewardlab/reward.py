@@ -207,12 +207,12 @@ def report_term_failure(name: str, term: Term, tr: Transition, err: Exception) -
         shown = steps if n <= 8 else f"{min(steps)} to {max(steps)}"
         at = f"the batch of {n} envs evaluated at once (episode steps {shown})"
     what = f"term {name!r}"
-    if isinstance(term, PotentialShaping):
-        what += f" (potential {term.potential!r})"
-    if isinstance(err, RewardlabError):
+    if isinstance(err, RewardlabError):  # its message already says what is wrong
         first = str(err.args[0]) if err.args else ""
         err.args = (f"{what} at {at}: {first}", *err.args[1:])
         return err
+    if isinstance(term, PotentialShaping):
+        what += f" (potential {term.potential!r})"
     return TermEvaluationError(
         f"{what} raised {type(err).__name__} at {at}: {err}. Fix the term or its inputs; the "
         "original exception and its traceback are chained above."

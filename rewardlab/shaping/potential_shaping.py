@@ -107,8 +107,8 @@ class PotentialShaping(Term):
 
     Note:
         The term's name belongs to the :class:`~rewardlab.Reward` that holds it (one term object
-        may serve several rewards under different names); the pipeline passes it to
-        :meth:`step` and :meth:`step_one` for error messages.
+        may serve several rewards under different names); the Reward or pipeline that evaluates
+        it names it in error messages.
     """
 
     potential_based = True
@@ -130,18 +130,18 @@ class PotentialShaping(Term):
         pot = self._potential
         self._state_fn = pot.fn if type(pot) is StatePotential else None
 
-    def evaluate(
-        self, obs: Any, t: np.ndarray, num_envs: int, name: str = "PotentialShaping"
-    ) -> np.ndarray:
+    def evaluate(self, obs: Any, t: np.ndarray, num_envs: int) -> np.ndarray:
         """``Φ(obs, t)`` as float64 ``(N,)``; raises :class:`TermShapeError` on a wrong shape.
 
-        ``name`` is the term's name in its reward, for the message.
+        No name is stored or given here: one term object may sit in several rewards under
+        different names, and the Reward or pipeline that evaluates it adds its name and where
+        (:func:`rewardlab.reward.report_term_failure`).
         """
         fn = self._state_fn
         phi = np.asarray(fn(obs) if fn is not None else self._potential(obs, t), dtype=np.float64)
         if phi.shape != (num_envs,):
             raise TermShapeError(
-                f"term {name!r}: the potential {self.potential!r} returned shape {phi.shape}; "
+                f"the potential {self.potential!r} returned shape {phi.shape}; "
                 f"expected ({num_envs},), one value per env (observations have a leading env "
                 "axis: index with obs[..., i], reduce with .sum(-1))."
             )
@@ -155,7 +155,7 @@ class PotentialShaping(Term):
         return np.where(tr.valid, shaping_reward(phi_t, phi_tp1, tr.terminated, self.gamma), 0.0)
 
     def step(
-        self, tr: Transition, cache: PotentialCache, name: str = "PotentialShaping"
+        self, tr: Transition, cache: PotentialCache
     ) -> tuple[np.ndarray, np.ndarray]:
         """Shaping for a batch using and refreshing ``cache``; returns ``(F, Φ(s_t))``.
 
@@ -170,12 +170,12 @@ class PotentialShaping(Term):
             # the reset step refreshes the cache with Φ(s_0) without evaluating the final obs.
             need = ~cache.ok & tr.valid
             if np.count_nonzero(need):
-                phi_t = np.where(need, self.evaluate(tr.obs, tr.t, n, name), phi_t)
+                phi_t = np.where(need, self.evaluate(tr.obs, tr.t, n), phi_t)
         if self._state_fn is not None:  # Φ(s) ignores t
             t_next = tr.t
         else:
             t_next = tr.t + 1 if tr.all_valid else np.where(tr.valid, tr.t + 1, 0)
-        phi_tp1 = self.evaluate(tr.next_obs, t_next, n, name)
+        phi_tp1 = self.evaluate(tr.next_obs, t_next, n)
         terminated = tr.terminated if tr.any_terminated else False
         f = shaping_reward(phi_t, phi_tp1, terminated, self.gamma)
         if not tr.all_valid:
@@ -187,7 +187,7 @@ class PotentialShaping(Term):
         return f, phi_t
 
     def step_one(
-        self, tr: Transition, cache: PotentialCache, name: str = "PotentialShaping"
+        self, tr: Transition, cache: PotentialCache
     ) -> float:
         """:meth:`step` for a batch of one env (``valid``), returning ``F`` as a Python float.
 
@@ -200,11 +200,11 @@ class PotentialShaping(Term):
             if cache.ok[0]:
                 phi_t = cache.values.item()
             else:
-                phi_t = self.evaluate(tr.obs, tr.t, 1, name).item()
+                phi_t = self.evaluate(tr.obs, tr.t, 1).item()
             cache.ok[0] = True
             cache.all_ok = True
         t_next = tr.t if self._state_fn is not None else step_index1(tr.t.item() + 1)
-        phi_tp1 = self.evaluate(tr.next_obs, t_next, 1, name)
+        phi_tp1 = self.evaluate(tr.next_obs, t_next, 1)
         cache.values = phi_tp1
         return shaping_reward(phi_t, phi_tp1.item(), tr.any_terminated, self.gamma)
 
