@@ -19,3 +19,14 @@ def mountaincar_energy(obs):
     x, v = obs[..., 0], obs[..., 1]
     height = 0.45 * np.sin(3.0 * x) + 0.55
     return 100.0 * (0.0025 * height + 0.5 * v * v)
+
+
+def mountaincar_reached_flag(episode):
+    """MountainCar-v0's success predicate: the episode *terminated*.
+
+    This is a statement about this env, not a rule: MountainCar-v0 terminates only when the car
+    reaches the flag (position >= 0.5), and its 200-step time limit *truncates*. It reports no
+    ``info["is_success"]``, and its registered reward_threshold (-110) asks for more than
+    reaching the flag, so the study names this predicate as its success signal.
+    """
+    return bool(episode.terminated)

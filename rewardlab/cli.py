@@ -53,8 +53,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.func(args))
     except RewardlabError as exc:
-        print(f"rewardlab {args.command}: error: {exc}", file=sys.stderr)
+        prefix = f"rewardlab {args.command}:"
+        text = str(exc)
+        while text.startswith(prefix):  # messages that name their command: the prefix once
+            text = text[len(prefix) :].lstrip()
+        print(f"{prefix} error: {text}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        return 130
 
 
 if __name__ == "__main__":  # pragma: no cover

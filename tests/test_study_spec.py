@@ -265,7 +265,7 @@ def test_spec_hash_follows_reward_objects():
     assert study(0.0).spec_hash() != study(100.0).spec_hash()
 
 
-def test_success_counts_a_terminal_state_reached_on_the_last_allowed_step():
+def test_success_by_threshold_counts_the_goal_reached_on_the_last_allowed_step():
     from rewardlab.study.types import EpisodeRecord
 
     both = EpisodeRecord(
@@ -274,5 +274,6 @@ def test_success_counts_a_terminal_state_reached_on_the_last_allowed_step():
     timeout = EpisodeRecord(
         env_return=0.0, proxy_return=0.0, length=6, terminated=False, truncated=True
     )
-    metric = TrueMetric("success", info_key=None)
-    assert metric(both) == 1.0 and metric(timeout) == 0.0
+    hole = EpisodeRecord(env_return=0.0, proxy_return=0.0, length=2, terminated=True, truncated=False)
+    metric = TrueMetric("success", threshold=0.7)
+    assert metric(both) == 1.0 and metric(timeout) == 0.0 and metric(hole) == 0.0

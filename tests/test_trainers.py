@@ -151,7 +151,7 @@ def test_function_trainer_failures_are_returned_not_raised():
 def test_evaluate_policy_is_seeded_per_episode_and_matches_a_plain_loop():
     env = EnvSpec(id="FrozenLake-v1", kwargs={"map_name": "4x4", "is_slippery": True})
     variant = alive_variant()
-    metric = TrueMetric("success", info_key=None)
+    metric = TrueMetric("success", threshold=0.7)  # FrozenLake-v1's registered threshold
 
     def policy(obs):
         return (DOWN, RIGHT)[int(obs) % 2]
@@ -169,9 +169,10 @@ def test_evaluate_policy_is_seeded_per_episode_and_matches_a_plain_loop():
             ret, n = ret + r, n + 1
         returns.append(ret)
         lengths.append(n)
-        successes.append(float(terminated and not truncated))
+        successes.append(float(ret >= 0.7))  # the goal, not a hole (both terminate)
     assert a.env_return == sum(returns) / 20 and a.episode_length == sum(lengths) / 20
     assert a.true_metric == sum(successes) / 20
+    assert sum(successes) < sum(1 for n in lengths if n < 100)  # some episodes end in holes
     alive = [0.1 * (n - 1) if n < 100 else 0.1 * n for n in lengths]
     assert a.term_returns["alive"] == pytest.approx(sum(alive) / 20, rel=1e-9)
 

@@ -336,7 +336,7 @@ def test_final_evaluation_equals_evaluate_policy_on_the_gym_env():
     )
     finals = []
     for budget, metric in (
-        (300, TrueMetric("success", info_key=None)),
+        (300, TrueMetric("success", threshold=0.7)),
         (3000, TrueMetric("env_reward")),
     ):
         res = TabularQTrainer().train(
@@ -371,8 +371,8 @@ def test_direct_metrics_equal_true_metric_on_episode_records():
     )
     names = [("a", "b"), ("a", "b"), ("a",)]
     for metric in (
-        TrueMetric("success"),
-        TrueMetric("success", info_key=None),
+        TrueMetric("success", threshold=0.5),
+        TrueMetric("success", threshold=1.0),
         TrueMetric("env_reward"),
     ):
         got = eval_points(ev, 10, metric, names)
@@ -552,7 +552,7 @@ def test_env_failures_fail_every_run_of_the_group():
     res = TabularQTrainer().train(task(sparse, 0, spec, env_variants=other))
     assert res.status == "failed" and "same state and action spaces" in res.error
     res = TabularQTrainer().train(task(sparse, 0, spec, true_metric=TrueMetric("success", "prob")))
-    assert res.status == "failed" and "reads info['prob']" in res.error  # FrozenLake reports it
+    assert res.status == "failed" and "reads info['prob']" in res.error  # the engine has no info
     res = TabularQTrainer().train(task(sparse, 0, spec, hyperparams={"learnin_rate": 0.1}))
     assert res.status == "failed" and "learnin_rate" in res.error and "learning_rate" in res.error
 

@@ -1,4 +1,10 @@
-"""``rewardlab demo``, ``rewardlab validate`` and ``rewardlab report``."""
+"""``rewardlab demo``, ``rewardlab validate`` and ``rewardlab report``.
+
+Exit codes of ``validate`` and ``demo``: :data:`EXIT_OK` (0) every run finished;
+:data:`EXIT_FAILED_RUNS` (3) the study completed but some runs failed — the last line says how
+many and the first error's message; 2 a spec or usage error, an unusable ``--out`` or store, a
+full disk (one line naming it, no traceback; nothing was trained); 130 interrupted (Ctrl-C).
+"""
 
 from __future__ import annotations
 
@@ -8,7 +14,10 @@ import sys
 from pathlib import Path
 from typing import Any
 
-__all__ = ["register"]
+__all__ = ["EXIT_FAILED_RUNS", "EXIT_OK", "register"]
+
+EXIT_OK = 0
+EXIT_FAILED_RUNS = 3
 
 
 def _common(p: argparse.ArgumentParser, default_out: str) -> None:
@@ -61,7 +70,9 @@ def register(subparsers: Any) -> None:
         description=(
             "Train every (reward variant x seed) of the study, evaluate on the true metric and "
             "on env variants, and write report.html and summary.json. Re-running with the same "
-            "--out resumes: finished runs are not redone."
+            "--out resumes: finished runs are not redone. Exit codes: 0 every run finished, "
+            "3 some runs failed (the last line says how many and why), 2 a spec or usage error "
+            "(nothing trained), 130 interrupted."
         ),
     )
     validate.add_argument("study", help="the study file (TOML)")
@@ -94,10 +105,33 @@ def _run(study: Any, args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         return 130
     _finish(res.summary, res.report, args.json)
-    failed = res.summary.get("failed_runs", [])
-    if failed:
-        print(f"{len(failed)} run(s) failed; see the report.", file=sys.stderr)
-    return 0
+    line, code = outcome_line(res.summary, len(study.variants) * len(study.seeds))
+    print(line, file=sys.stderr if code else sys.stdout, flush=True)
+    return code
+
+
+def outcome_line(summary: dict[str, Any], total: int) -> tuple[str, int]:
+    """The last line of ``validate`` and its exit code, from a summary's ``failed_runs``.
+
+    Example:
+        >>> outcome_line({"failed_runs": []}, 4)
+        ('all 4 runs finished.', 0)
+        >>> s = {"failed_runs": [{"variant": "a", "seed": 1, "error": "ConfigError: boom"}]}
+        >>> outcome_line(s, 4)
+        ("1 of 4 runs failed; first: variant 'a' seed 1: ConfigError: boom", 3)
+    """
+    failed = summary.get("failed_runs") or []
+    if not failed:
+        return f"all {total} runs finished.", EXIT_OK
+    first = failed[0]
+    why = " ".join(str(first.get("error") or "no error message").split())
+    if len(why) > 300:
+        why = why[:300] + "…"
+    return (
+        f"{len(failed)} of {total} runs failed; first: variant {first.get('variant')!r} seed "
+        f"{first.get('seed')}: {why}",
+        EXIT_FAILED_RUNS,
+    )
 
 
 def _finish(summary: dict[str, Any], report: Path | None, as_json: bool) -> None:

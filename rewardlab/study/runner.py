@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import sys
 import time
 from collections.abc import Sequence
@@ -19,17 +20,28 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
 
+from rewardlab.errors import ConfigError
 from rewardlab.study.backends import make_backend, pack_unit
 from rewardlab.study.envspec import RunTask
 from rewardlab.study.spec import Study
-from rewardlab.study.store import Store, versions
+from rewardlab.study.store import (
+    DB_NAME,
+    DIGEST_NAME,
+    Store,
+    StoreLock,
+    remove_store,
+    versions,
+)
 from rewardlab.study.types import RunResult
 
 __all__ = [
     "DIAGNOSE_EPISODES",
+    "DIGEST_NAME",
     "StudyResults",
+    "check_out_dir",
     "diagnose_variants",
     "run_study",
+    "study_success",
     "summary_from_store",
     "verify_variants",
     "work_units",
@@ -98,22 +110,36 @@ def run_study(
         report: write ``summary.json`` and ``report.html`` at the end.
         stream: where progress goes (default ``sys.stderr``).
     """
+    from rewardlab.study.preflight import preflight_study, preflight_trainer
     from rewardlab.study.trainers import get_trainer
 
-    out_dir = Path(out)
-    store, resumed = Store.open_or_create(
-        out_dir, study.to_dict(), study.spec_hash(), versions(), force_new=force_new
-    )
+    out_dir = check_out_dir(out)
+    trainer = get_trainer(study.trainer)
+    db_exists = (out_dir / DB_NAME).exists() and not force_new
+    # before any work and before touching the disk: envs, rewards, the true metric, and (for a
+    # new study, whose runs are all pending) the trainer's hyperparameters
+    preflight_study(study)
+    if not db_exists:
+        preflight_trainer(trainer, study.tasks(), study.source)
+    created_dir = not out_dir.exists()
+    lock = StoreLock.acquire(out_dir)
+    store: Store | None = None
+    created = False
     ran = 0
     try:
+        store, resumed = Store.open_or_create(
+            out_dir, study.to_dict(), study.spec_hash(), versions(), force_new=force_new
+        )
+        created = not resumed
+        done = store.finished_keys()
+        pending = [t for t in study.tasks() if (t.variant.name, t.seed) not in done]
+        if resumed:
+            preflight_trainer(trainer, pending, study.source)
         if study.verify and not store.has_meta("verify"):
             store.set_meta("verify", json.dumps(verify_variants(study)))
         if not store.has_meta("diagnose"):
             store.set_meta("diagnose", json.dumps(diagnose_variants(study), allow_nan=False))
-        done = store.finished_keys()
-        pending = [t for t in study.tasks() if (t.variant.name, t.seed) not in done]
         total = len(study.variants) * len(study.seeds)
-        trainer = get_trainer(study.trainer)
         units = work_units(pending, bool(getattr(trainer, "batched", False)))
         bar = _Progress(total, len(done), progress, stream or sys.stderr)
         if units:
@@ -134,17 +160,88 @@ def run_study(
                     file=stream or sys.stderr,
                 )
                 raise
+            except BaseException:
+                engine.shutdown(kill=True)
+                raise
         bar.close()
         results = store.results()
-        summary = summary_from_store(store)
-    finally:
-        store.close()
-    report_path = None
-    if report:
-        from rewardlab.report import write_report
+        digest = store.summary_digest()
+        summary = None
+        if not ran and report and digest == _written_digest(out_dir):
+            summary = _read_summary(out_dir)  # nothing changed: no statistics, no plots
+        if summary is not None:
+            report_path: Path | None = out_dir / "report.html"
+        else:
+            summary = summary_from_store(store)
+            report_path = None
+            if report:
+                from rewardlab.report import write_report
 
-        report_path = write_report(summary, out_dir)
+                report_path = write_report(summary, out_dir)
+                _write_digest(out_dir, digest)
+    except BaseException:
+        if store is not None and created and not store.count():
+            store.close()
+            store = None
+            remove_store(out_dir, remove_dir=created_dir)  # failed before its first run
+        raise
+    finally:
+        if store is not None:
+            store.close()
+        lock.release()
+        if created_dir and out_dir.is_dir() and not any(out_dir.iterdir()):
+            out_dir.rmdir()
     return StudyResults(study, results, summary, out_dir, report_path, resumed, ran)
+
+
+def check_out_dir(out: str | Path) -> Path:
+    """``out`` as a path, refused (a :class:`ConfigError` naming it) unless a study can write it.
+
+    It must be a directory or not exist yet, and the directory (or its nearest existing parent)
+    must be writable.
+    """
+    path = Path(out)
+    if path.exists() and not path.is_dir():
+        raise ConfigError(
+            f"--out {str(path)!r} is a file, not a directory; give a directory for the study's "
+            "store and report (it is created if missing)."
+        )
+    probe = path
+    while not probe.exists():
+        if probe.parent == probe:
+            break
+        probe = probe.parent
+    if not probe.is_dir():
+        raise ConfigError(
+            f"--out {str(path)!r}: {str(probe)!r} is a file, so the directory cannot be created."
+        )
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise ConfigError(
+            f"--out {str(path)!r}: {str(probe)!r} is not writable by this user; choose a "
+            "directory you can write."
+        )
+    return path
+
+
+def _written_digest(out_dir: Path) -> str | None:
+    try:
+        if not (out_dir / "summary.json").is_file() or not (out_dir / "report.html").is_file():
+            return None
+        return (out_dir / DIGEST_NAME).read_text(encoding="utf-8").strip()
+    except (OSError, UnicodeDecodeError):
+        return None
+
+
+def _write_digest(out_dir: Path, digest: str) -> None:
+    (out_dir / DIGEST_NAME).write_text(digest + "\n", encoding="utf-8")
+
+
+def _read_summary(out_dir: Path) -> dict[str, Any] | None:
+    try:
+        data = json.loads((out_dir / "summary.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    return data if isinstance(data, dict) else None
 
 
 def _checked(r: RunResult) -> RunResult:
@@ -219,7 +316,9 @@ def diagnose_variants(study: Study, episodes: int = DIAGNOSE_EPISODES) -> dict[s
     Each variant gets ``rl.diagnose(env, reward, episodes=episodes, seed=0, gamma=study.gamma,
     normalize=<the variant's normalizer>, task=...)`` — the same seeded uniform-random episodes
     for every variant — with ``task="task"`` when the reward has a term of that name, else the
-    env's own reward as the task signal. A variant whose diagnosis raises a
+    env's own reward as the task signal. When the study's true metric is a success metric, the
+    random-policy success rate uses it (:func:`study_success`), not diagnose's default criterion.
+    A variant whose diagnosis raises a
     :class:`~rewardlab.errors.RewardlabError` gets ``{"error": <message>}`` instead of
     ``Diagnosis.to_dict()`` (every variant does when the env cannot be made).
     """
@@ -243,6 +342,7 @@ def diagnose_variants(study: Study, episodes: int = DIAGNOSE_EPISODES) -> dict[s
                     gamma=study.gamma,
                     normalize=v.build_normalizer(),
                     task="task" if "task" in reward else None,
+                    success=study_success(study.true_metric),
                 )
             except RewardlabError as exc:
                 out[v.name] = {"error": str(exc)}
@@ -251,6 +351,34 @@ def diagnose_variants(study: Study, episodes: int = DIAGNOSE_EPISODES) -> dict[s
     finally:
         env.close()
     return out
+
+
+def study_success(metric: Any) -> Any:
+    """``episode -> bool`` for ``rl.diagnose`` from a success true metric (None for another kind).
+
+    The diagnose :class:`~rewardlab.diagnose.rollouts.Episode` becomes an
+    :class:`~rewardlab.study.types.EpisodeRecord` (sums of the env reward, the raw reward and
+    each term; the last step's flags and plain ``info``) and the metric decides, so the random
+    success rate of the report and the study's success are the same rule.
+    """
+    if metric.kind != "success":
+        return None
+    from rewardlab.study.trainers.evaluate import plain_info
+    from rewardlab.study.types import EpisodeRecord
+
+    def success(ep: Any) -> bool:
+        record = EpisodeRecord(
+            env_return=float(ep.env_reward.sum()),
+            proxy_return=float(ep.raw.sum()),
+            length=ep.length,
+            terminated=bool(ep.terminated),
+            truncated=bool(ep.truncated),
+            term_returns={k: float(v.sum()) for k, v in ep.terms.items()},
+            last_info=plain_info(ep.final_info),
+        )
+        return bool(metric(record))
+
+    return success
 
 
 def verify_variants(study: Study) -> dict[str, dict[str, Any]] | None:

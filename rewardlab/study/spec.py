@@ -22,8 +22,9 @@ A study is written in Python (:class:`Study`) or in a TOML file (:func:`load_stu
     deterministic = true
 
     [true_metric]
-    kind = "env_reward"             # "success" (info_key = "is_success"), "env_reward", or
-                                    # "custom" with fn = "package.module:function"
+    kind = "env_reward"             # or "success" with one real signal: info_key = "is_success",
+                                    # threshold = 0.7 (env return >= 0.7) or fn = "mod:predicate";
+                                    # or "custom" with fn = "package.module:function"
 
     [variants.sparse]
     reward = { terms = { task = { type = "env_reward" } } }   # inline, a file, or "module:attr"
@@ -38,7 +39,9 @@ A study is written in Python (:class:`Study`) or in a TOML file (:func:`load_stu
 
 ``module:attr`` references are resolved with the study file's directory on ``sys.path``, so a study
 can sit next to the Python file that defines its potentials. Every error names the file and the key
-path.
+path. A study's size is bounded before anything is allocated (:data:`LIMITS`): at most
+10,000 seeds, 100,000 runs, 10⁹ env steps per run, 10,000 evaluation points per run and 100,000
+episodes per evaluation.
 
 Example:
     >>> study = Study(env="FrozenLake-v1", env_kwargs={"is_slippery": False},
@@ -64,7 +67,17 @@ from rewardlab.reward import Reward
 from rewardlab.study.envspec import EnvSpec, RunTask, VariantSpec
 from rewardlab.study.types import EvalSchedule, TrueMetric
 
-__all__ = ["Study", "load_study", "study_from_dict"]
+__all__ = ["LIMITS", "Study", "load_study", "module_source", "study_from_dict"]
+
+#: The largest study rewardlab accepts, checked before anything is allocated.
+LIMITS = {
+    "seeds": 10_000,  # seeds per variant (a count or a list)
+    "runs": 100_000,  # variants x seeds
+    "budget": 10**9,  # env steps per run
+    "evaluation_points": 10_000,  # ceil(budget / evaluation.every)
+    "evaluation_episodes": 100_000,  # episodes per evaluation
+    "seed_value": 2**63 - 1,  # largest seed
+}
 
 _TOP_KEYS = {
     "name",
@@ -150,9 +163,20 @@ class Study:
         self.trainer = _str(trainer, "trainer.name", source)
         self.hyperparams = dict(hyperparams or {})
         self.seeds = _seeds(seeds, source)
+        if len(self.variants) * len(self.seeds) > LIMITS["runs"]:
+            raise ConfigError(
+                f"{source}: seeds: {len(self.variants)} variants x {len(self.seeds)} seeds = "
+                f"{len(self.variants) * len(self.seeds)} runs, more than the limit of "
+                f"{LIMITS['runs']}; use fewer seeds or variants."
+            )
         if isinstance(budget, bool) or not isinstance(budget, int) or budget < 1:
             raise ConfigError(
                 f"{source}: budget: expected a positive number of env steps, got {budget!r}."
+            )
+        if budget > LIMITS["budget"]:
+            raise ConfigError(
+                f"{source}: budget: {budget} env steps per run is more than the limit of "
+                f"{LIMITS['budget']:.0e}; use a smaller budget."
             )
         self.budget = budget
         self.schedule = _schedule(evaluation, budget, source)
@@ -166,7 +190,12 @@ class Study:
                 f"{source}: env_variants.train: the name 'train' is reserved for "
                 "the training env; rename it."
             )
-        self.verify = bool(verify)
+        if not isinstance(verify, bool):
+            raise ConfigError(
+                f"{source}: verify: expected true or false, got {verify!r} "
+                f"({type(verify).__name__}); write verify = false (no quotes) to skip it."
+            )
+        self.verify = verify
 
     # ------------------------------------------------------------------------------------------
     def tasks(self) -> list[RunTask]:
@@ -231,7 +260,8 @@ class Study:
 
         It covers :meth:`to_dict` (sorted keys) and what that names but does not contain: the
         bytes of every file a string in it names (reward files, ``.npy`` tables, relative to
-        ``base_dir``), the source file of every ``"module:attr"`` reference, and, for rewards
+        ``base_dir``), the source file of every ``"module:attr"`` reference (found by path with
+        :func:`module_source`: hashing never imports or runs anything), and, for rewards
         given as Python objects, a digest of their cloudpickle (code and arrays included). The
         references made inside TOML reward files are followed the same way.
         """
@@ -398,17 +428,39 @@ def _variant(name: Any, value: Any, source: str, path: str, base_dir: str | None
 
 
 def _seeds(value: Any, source: str) -> tuple[int, ...]:
+    limit = LIMITS["seeds"]
     if isinstance(value, int) and not isinstance(value, bool):
         if value < 1:
             raise ConfigError(f"{source}: seeds: expected a positive count, got {value!r}.")
+        if value > limit:
+            raise ConfigError(
+                f"{source}: seeds: {value} seeds is more than the limit of {limit}; a study "
+                "needs tens of seeds, not millions."
+            )
         return tuple(range(value))
     if isinstance(value, Sequence) and not isinstance(value, str) and value:
-        if not all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in value):
-            raise ConfigError(f"{source}: seeds: expected non-negative ints, got {value!r}.")
+        if len(value) > limit:
+            raise ConfigError(
+                f"{source}: seeds: {len(value)} seeds is more than the limit of {limit}."
+            )
+        top = LIMITS["seed_value"]
+        if not all(
+            isinstance(s, int) and not isinstance(s, bool) and 0 <= s <= top for s in value
+        ):
+            raise ConfigError(
+                f"{source}: seeds: expected ints in [0, 2**63 - 1], got {_short(value)}."
+            )
         if len(set(value)) != len(value):
             raise ConfigError(f"{source}: seeds: duplicate seeds in {list(value)}.")
         return tuple(int(s) for s in value)
-    raise ConfigError(f"{source}: seeds: expected a count or a list of seeds, got {value!r}.")
+    raise ConfigError(
+        f"{source}: seeds: expected a count or a list of seeds, got {_short(value)}."
+    )
+
+
+def _short(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 200 else text[:200] + "…"
 
 
 def _schedule(value: Any, budget: int, source: str) -> EvalSchedule:
@@ -426,15 +478,32 @@ def _schedule(value: Any, budget: int, source: str) -> EvalSchedule:
             f"{source}: evaluation: unknown key(s) {unknown}; allowed: "
             "['deterministic', 'episodes', 'every']."
         )
-    return _wrap(
+    det = value.get("deterministic", True)
+    if not isinstance(det, bool):
+        raise ConfigError(
+            f"{source}: evaluation.deterministic: expected true or false, got {det!r}."
+        )
+    schedule: EvalSchedule = _wrap(
         lambda: EvalSchedule(
             every=value.get("every", max(1, budget // 10)),
             episodes=value.get("episodes", 50),
-            deterministic=bool(value.get("deterministic", True)),
+            deterministic=det,
         ),
         source,
         "evaluation",
     )
+    n_points = -(-budget // schedule.every)
+    if n_points > LIMITS["evaluation_points"]:
+        raise ConfigError(
+            f"{source}: evaluation.every: {schedule.every} gives {n_points} evaluation points per "
+            f"run, more than the limit of {LIMITS['evaluation_points']}; evaluate less often."
+        )
+    if schedule.episodes > LIMITS["evaluation_episodes"]:
+        raise ConfigError(
+            f"{source}: evaluation.episodes: {schedule.episodes} is more than the limit of "
+            f"{LIMITS['evaluation_episodes']}."
+        )
+    return schedule
 
 
 def _metric(value: Any, source: str) -> TrueMetric:
@@ -442,14 +511,14 @@ def _metric(value: Any, source: str) -> TrueMetric:
         return value
     if isinstance(value, str):
         if ":" in value:
-            return TrueMetric("custom", info_key=None, fn=value)
+            return TrueMetric("custom", fn=value)
         return _wrap(lambda: TrueMetric(value), source, "true_metric")
     if isinstance(value, Mapping):
-        unknown = sorted(set(value) - {"kind", "info_key", "fn", "rate"})
+        allowed = {"kind", "info_key", "fn", "rate", "threshold"}
+        unknown = sorted(set(value) - allowed)
         if unknown:
             raise ConfigError(
-                f"{source}: true_metric: unknown key(s) {unknown}; allowed: "
-                "['fn', 'info_key', 'kind', 'rate']."
+                f"{source}: true_metric: unknown key(s) {unknown}; allowed: {sorted(allowed)}."
             )
         rate = value.get("rate")
         if rate is not None and not isinstance(rate, bool):
@@ -457,9 +526,10 @@ def _metric(value: Any, source: str) -> TrueMetric:
         return _wrap(
             lambda: TrueMetric(
                 value.get("kind", "success"),
-                info_key=value.get("info_key", "is_success"),
+                info_key=value.get("info_key"),
                 fn=value.get("fn"),
                 rate=rate,
+                threshold=value.get("threshold"),
             ),
             source,
             "true_metric",
@@ -489,16 +559,9 @@ def _fingerprint(x: Any, base_dir: str | None) -> Any:
     if not isinstance(x, str):
         return x
     if _REF.match(x):
-        import importlib.util
-
-        module = x.split(":", 1)[0]
-        try:
-            found = importlib.util.find_spec(module)
-        except (ImportError, ValueError):
-            found = None
-        origin = getattr(found, "origin", None)
-        if origin and Path(origin).is_file():
-            return {"ref": x, "source_sha256": _file_digest(Path(origin))}
+        origin = module_source(x.split(":", 1)[0], base_dir)
+        if origin is not None:
+            return {"ref": x, "source_sha256": _file_digest(origin)}
         return x
     path = Path(x)
     if not path.is_absolute() and base_dir is not None:
@@ -517,6 +580,42 @@ def _fingerprint(x: Any, base_dir: str | None) -> Any:
 
 
 _REF = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_][\w.]*$")
+
+
+def module_source(module: str, base_dir: str | None = None) -> Path | None:
+    """The source file of ``module``, found by path, without importing or running anything.
+
+    Each dotted part is looked up with :class:`importlib.machinery.PathFinder` — the finder that
+    only reads directories — starting from ``base_dir`` and ``sys.path``, then inside the package
+    found so far (``importlib.util.find_spec`` would import the parent packages of a dotted name,
+    running their ``__init__``). None for a module with no source file (built-in, frozen,
+    extension, namespace package) or none found.
+
+    Example:
+        >>> module_source("rewardlab.study.spec").name
+        'spec.py'
+    """
+    from importlib.machinery import PathFinder
+
+    parts = module.split(".")
+    search: list[str] = ([base_dir] if base_dir else []) + [p for p in sys.path if p]
+    found = None
+    for i in range(len(parts)):
+        try:
+            found = PathFinder.find_spec(".".join(parts[: i + 1]), search)
+        except (ImportError, ValueError, OSError):
+            return None
+        if found is None:
+            return None
+        if i < len(parts) - 1:
+            locations = found.submodule_search_locations
+            if not locations:
+                return None
+            search = list(locations)
+    origin = getattr(found, "origin", None)
+    if origin and origin.endswith(".py") and Path(origin).is_file():
+        return Path(origin)
+    return None
 
 
 def _jsonable(x: Any) -> Any:

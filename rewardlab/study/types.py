@@ -20,6 +20,8 @@ import math
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
+import numpy as np
+
 from rewardlab.errors import InvalidParameterError
 
 __all__ = [
@@ -100,10 +102,20 @@ class EpisodeRecord:
 class TrueMetric:
     """What the reward does not see, computed per evaluation episode.
 
-    * ``kind="success"`` — ``1.0`` if the episode succeeded, else ``0.0``: ``bool(info[info_key])``
-      of the last step when ``info_key`` is set, else *terminated* — a terminal state was
-      reached, also on the last allowed step, where Gymnasium's ``TimeLimit`` reports
-      ``truncated`` too (an episode that only ran out of time is not a success);
+    * ``kind="success"`` — ``1.0`` if the episode succeeded, else ``0.0``, decided by exactly one
+      real success signal, never by termination:
+
+      - ``info_key``: ``bool(info[info_key])`` of the last step (an episode whose last ``info``
+        lacks the key is an error, not a failure);
+      - ``threshold``: the episode's env return ``>= threshold`` (for an env registered with a
+        ``reward_threshold``, the study uses that one when no signal is given);
+      - ``fn``: a predicate ``"module:attr"`` called with the :class:`EpisodeRecord`, returning a
+        bool (write there what success means, e.g. "MountainCar terminates only at the flag").
+
+      ``TrueMetric("success")`` with none of them is *unresolved*: a study resolves it before any
+      work (:func:`rewardlab.study.preflight.resolve_true_metric`: ``info["is_success"]`` if the
+      env reports it in its first episodes, else the registered ``reward_threshold``, else the
+      study is refused, saying which ``[true_metric]`` to write); calling it raises.
     * ``kind="env_reward"`` — the unshaped env return (for FrozenLake, the success indicator);
     * ``kind="custom"`` — ``fn`` (``"module:attr"``) called with the :class:`EpisodeRecord`.
 
@@ -113,15 +125,18 @@ class TrueMetric:
 
     Example:
         >>> ep = EpisodeRecord(env_return=1.0, proxy_return=3.0, length=7, terminated=True,
-        ...                    truncated=False)
-        >>> TrueMetric("success", info_key=None)(ep), TrueMetric("env_reward")(ep)
+        ...                    truncated=False, last_info={"is_success": True})
+        >>> TrueMetric("success", threshold=0.7)(ep), TrueMetric("env_reward")(ep)
         (1.0, 1.0)
+        >>> TrueMetric("success", info_key="is_success")(ep)
+        1.0
     """
 
     kind: str = "success"
-    info_key: str | None = "is_success"
+    info_key: str | None = None
     fn: str | None = None
     rate: bool | None = None
+    threshold: float | None = None
 
     def __post_init__(self) -> None:
         if self.kind not in ("success", "env_reward", "custom"):
@@ -132,18 +147,94 @@ class TrueMetric:
             raise InvalidParameterError(
                 "TrueMetric: kind='custom' needs fn='package.module:function'."
             )
+        if self.info_key is not None and (not isinstance(self.info_key, str) or not self.info_key):
+            raise InvalidParameterError(
+                f"TrueMetric: info_key must be a non-empty string, got {self.info_key!r}."
+            )
+        if self.fn is not None and (not isinstance(self.fn, str) or ":" not in self.fn):
+            raise InvalidParameterError(
+                f"TrueMetric: fn must be 'package.module:function', got {self.fn!r}."
+            )
+        t = self.threshold
+        if t is not None and (
+            isinstance(t, bool) or not isinstance(t, (int, float)) or not math.isfinite(t)
+        ):
+            raise InvalidParameterError(
+                f"TrueMetric: threshold must be a finite number, got {t!r}."
+            )
+        if self.kind == "success":
+            given = [k for k in ("info_key", "threshold", "fn") if getattr(self, k) is not None]
+            if len(given) > 1:
+                raise InvalidParameterError(
+                    f"TrueMetric: a success metric takes one signal, got {given}; keep one of "
+                    "info_key, threshold or fn."
+                )
+        elif self.kind == "env_reward" and (
+            self.info_key is not None or self.threshold is not None or self.fn is not None
+        ):
+            raise InvalidParameterError(
+                "TrueMetric: kind='env_reward' takes no info_key, threshold or fn (they define "
+                "success); use kind='success' for a success signal."
+            )
+        elif self.kind == "custom" and (self.info_key is not None or self.threshold is not None):
+            raise InvalidParameterError(
+                "TrueMetric: kind='custom' takes only fn (and rate)."
+            )
+
+    @property
+    def resolved(self) -> bool:
+        """Whether the metric can be computed (a success metric needs its signal)."""
+        return self.kind != "success" or any(
+            v is not None for v in (self.info_key, self.threshold, self.fn)
+        )
+
+    def describe(self) -> str:
+        """The metric in words, e.g. ``"success: env return >= 0.7"``."""
+        if self.kind == "env_reward":
+            return "env_reward: the unshaped env return"
+        if self.kind == "custom":
+            return f"custom: {self.fn}(episode)"
+        if self.info_key is not None:
+            return f"success: info[{self.info_key!r}] of the last step"
+        if self.threshold is not None:
+            return f"success: env return >= {self.threshold:g}"
+        if self.fn is not None:
+            return f"success: {self.fn}(episode)"
+        return "success: unresolved (no success signal yet)"
 
     def __call__(self, ep: EpisodeRecord) -> float:
         if self.kind == "env_reward":
             return float(ep.env_return)
         if self.kind == "success":
-            if self.info_key is not None and self.info_key in ep.last_info:
+            if self.info_key is not None:
+                if self.info_key not in ep.last_info:
+                    raise InvalidParameterError(
+                        f"true metric {self.describe()}: the last step's info of an episode "
+                        f"(length {ep.length}) has no {self.info_key!r}; it has "
+                        f"{sorted(ep.last_info)}. Success is never inferred from termination: "
+                        "set [true_metric] threshold or fn instead."
+                    )
                 return float(bool(ep.last_info[self.info_key]))
-            return float(ep.terminated)
+            if self.threshold is not None:
+                return float(ep.env_return >= self.threshold)
+            if self.fn is None:
+                raise InvalidParameterError(
+                    "TrueMetric('success') is unresolved: it has no info_key, threshold or fn. "
+                    "Success is never inferred from termination; a study resolves it in its "
+                    "preflight (rewardlab.study.preflight.resolve_true_metric), or set one."
+                )
         from rewardlab.config import resolve_ref
 
         assert self.fn is not None
-        value = float(resolve_ref(self.fn, "TrueMetric fn: ")(ep))
+        out = resolve_ref(self.fn, "TrueMetric fn: ")(ep)
+        if self.kind == "success":
+            if not isinstance(out, (bool, np.bool_)):
+                raise InvalidParameterError(
+                    f"TrueMetric: success predicate {self.fn} returned {out!r}; it must return "
+                    "True or False."
+                )
+            return float(bool(out))
+        value = float(out)
         if not math.isfinite(value):
             raise InvalidParameterError(
                 f"TrueMetric: {self.fn} returned {value!r}; a true metric must be finite."

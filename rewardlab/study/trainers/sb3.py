@@ -57,6 +57,26 @@ class SB3Trainer:
     name = "sb3"
     batched = False
 
+    def preflight(self, tasks: list[Any]) -> None:
+        """Check the hyperparameters and envs of ``tasks`` before any work (raises ConfigError).
+
+        See :mod:`rewardlab.study.trainers.sb3_checks`; each distinct ``[trainer]`` table and
+        training env is checked once.
+        """
+        from rewardlab.study.trainers.sb3_checks import check_sb3_hyperparams
+
+        seen: set[str] = set()
+        for task in tasks:
+            key = repr((sorted(task.hyperparams.items()), task.env.to_dict(), task.gamma))
+            if key in seen:
+                continue
+            seen.add(key)
+            env = task.env.make()
+            try:
+                check_sb3_hyperparams(dict(task.hyperparams), task.gamma, env.action_space)
+            finally:
+                env.close()
+
     def train(self, task: Any) -> RunResult:
         """Train and evaluate one run; a failure comes back as a failed ``RunResult``."""
         start = time.perf_counter()

@@ -27,8 +27,15 @@ deterministic). Evaluation episode ``i`` of seed ``k`` uses the same random stre
 for every variant and on every env (common random numbers, as
 :func:`~rewardlab.study.trainers.evaluate.evaluate_policy` reuses reset seeds); ``final["train"]``
 is the evaluation at ``step = budget``. The engine sees no ``info``: ``EpisodeRecord.last_info`` is
-empty, so ``TrueMetric("success")`` is *terminated* (a terminal state reached); a study whose env
-reports the success key in ``info`` is refused (use ``"env_reward"`` or trainer ``"sb3"``).
+empty, so a ``"success"`` true metric needs ``threshold`` (env return ``>= threshold``) or a
+predicate ``fn``; one that reads an ``info`` key is refused (use ``threshold``, ``"env_reward"`` or
+trainer ``"sb3"``). Success is never inferred from termination.
+
+:meth:`TabularQTrainer.preflight` checks, before any work, every hyperparameter (unknown keys get
+the closest known name; types, ranges, NaN), that the env and every env variant have a tabular
+model with the same numbers of states and actions and a time limit, that each variant's reward can
+be tabulated (no normalizer), the true metric, and that a batch's Q-tables fit in
+:data:`MAX_Q_BYTES`.
 
 ``train_episodes``: training is split into ``train_log_windows`` equal windows of steps; each
 window in which episodes ended gives one record ``{"step": <steps at the window's end>,
@@ -99,7 +106,17 @@ from rewardlab.study.types import (
     RunResult,
 )
 
-__all__ = ["TabularQConfig", "TabularQTrainer", "eval_points", "reward_table", "run_keys"]
+__all__ = [
+    "MAX_Q_BYTES",
+    "TabularQConfig",
+    "TabularQTrainer",
+    "eval_points",
+    "reward_table",
+    "run_keys",
+]
+
+#: The Q-tables of one batch (runs x states x actions float64) may take at most this many bytes.
+MAX_Q_BYTES = 4 * 2**30
 
 
 @dataclass(frozen=True)
@@ -124,18 +141,26 @@ class TabularQConfig:
     @classmethod
     def from_hyperparams(cls, hp: Mapping[str, Any]) -> TabularQConfig:
         """Validate a ``[trainer]`` table (errors name the key, the value and the fix)."""
+        import difflib
+
         known = [f.name for f in fields(cls)]
         unknown = sorted(set(hp) - set(known))
         if unknown:
+            hints = []
+            for key in unknown:
+                close = difflib.get_close_matches(str(key), known, n=1)
+                if close:
+                    hints.append(f"trainer.{key}: did you mean {close[0]!r}?")
             raise ConfigError(
-                f"trainer 'tabular_q': unknown hyperparameter(s) {unknown}; the known ones are "
-                f"{known}."
+                f"trainer 'tabular_q': unknown hyperparameter(s) {unknown}. "
+                + (" ".join(hints) + " " if hints else "")
+                + f"The known ones are {known}."
             )
         cfg = cls(**dict(hp))
 
         def bad(key: str, need: str) -> ConfigError:
             return ConfigError(
-                f"trainer 'tabular_q': {key} must be {need}, got {getattr(cfg, key)!r}."
+                f"trainer 'tabular_q': trainer.{key} must be {need}, got {getattr(cfg, key)!r}."
             )
 
         for key in (
@@ -160,7 +185,7 @@ class TabularQConfig:
             w = getattr(cfg, key)
             if isinstance(w, bool) or not isinstance(w, int) or w < 1:
                 raise bad(key, "a positive int")
-        if cfg.engine not in ENGINES:
+        if not isinstance(cfg.engine, str) or cfg.engine not in ENGINES:
             raise bad("engine", f"one of {ENGINES}")
         return cfg
 
@@ -181,10 +206,19 @@ def eval_points(
 ) -> list[EvalPoint]:
     """One :class:`EvalPoint` per run from the engine's episode arrays.
 
-    ``"success"`` and ``"env_reward"`` are computed directly, with the same float operations as
-    :meth:`EvalPoint.from_episodes` (Python sums in episode order), hence identical values; a
-    custom metric is called on :class:`EpisodeRecord` objects (``last_info`` empty).
+    ``"env_reward"`` and ``"success"`` by ``threshold`` are computed directly, with the same float
+    operations as :meth:`EvalPoint.from_episodes` (Python sums in episode order), hence identical
+    values; a custom metric or a success predicate is called on :class:`EpisodeRecord` objects
+    (``last_info`` empty). A success metric that reads ``info`` (the engine has none) or has no
+    signal raises :class:`~rewardlab.errors.ConfigError`.
     """
+    if metric.kind == "success" and metric.fn is None and metric.threshold is None:
+        raise ConfigError(
+            f"trainer 'tabular_q': true metric {metric.describe()} cannot be computed: the tabular "
+            "engine simulates from P and has no info, and success is never inferred from "
+            "termination. Set [true_metric] threshold = X (env return >= X) or "
+            'fn = "module:predicate", or use kind = "env_reward".'
+        )
     out = []
     n = ev.proxy.shape[1]
     for r, term_names in enumerate(names):
@@ -192,7 +226,7 @@ def eval_points(
         length, term, trunc = ev.length[r].tolist(), ev.terminated[r].tolist(), ev.truncated[r]
         trunc_l = trunc.tolist()
         cols = {k: ev.terms[r, :, i].tolist() for i, k in enumerate(term_names)}
-        if metric.kind == "custom":
+        if metric.kind == "custom" or metric.fn is not None:
             eps = [
                 EpisodeRecord(
                     env_return=env[i],
@@ -209,7 +243,7 @@ def eval_points(
         if metric.kind == "env_reward":
             true = env
         else:
-            true = [float(bool(term[i])) for i in range(n)]
+            true = [float(env[i] >= metric.threshold) for i in range(n)]
         out.append(
             EvalPoint(
                 step=int(step),
@@ -261,19 +295,12 @@ def _group_key(task: Any) -> str:
 def _check_info_key(spec: Any, metric: Any) -> None:
     if metric.kind != "success" or metric.info_key is None:
         return
-    env = spec.make()
-    try:
-        env.reset(seed=0)
-        env.action_space.seed(0)
-        info = env.step(env.action_space.sample())[4]
-    finally:
-        env.close()
-    if metric.info_key in info:
-        raise ConfigError(
-            f"true metric 'success' reads info[{metric.info_key!r}], which {spec.label} reports; "
-            "the tabular engine simulates from P and sees no info. Use kind='env_reward' (or "
-            "info_key=None: a terminal state reached), or trainer 'sb3'."
-        )
+    raise ConfigError(
+        f"trainer 'tabular_q': true metric 'success' reads info[{metric.info_key!r}] of "
+        f"{spec.label}, but the tabular engine simulates from P and sees no info. Set "
+        '[true_metric] threshold = X (env return >= X) or fn = "module:predicate", use '
+        'kind = "env_reward", or trainer "sb3".'
+    )
 
 
 class TabularQTrainer:
@@ -281,6 +308,69 @@ class TabularQTrainer:
 
     name = "tabular_q"
     batched = True
+
+    def preflight(self, tasks: list[Any]) -> None:
+        """Check ``tasks`` before any work; raises :class:`ConfigError` (see the module doc).
+
+        Checks every group of tasks that would be trained together: the hyperparameters
+        (:meth:`TabularQConfig.from_hyperparams`), the tabular models of the env and every env
+        variant (same numbers of states and actions, a time limit), the true metric, each
+        variant's reward table, and the batch's Q-table memory against :data:`MAX_Q_BYTES`.
+        """
+        from rewardlab.errors import RewardlabError
+
+        groups: dict[str, list[Any]] = {}
+        for t in tasks:
+            groups.setdefault(_group_key(t), []).append(t)
+        for group in groups.values():
+            common = group[0]
+            TabularQConfig.from_hyperparams(common.hyperparams)
+            try:
+                envs = self._models(common)
+            except RewardlabError as exc:
+                raise ConfigError(f"trainer 'tabular_q': {exc}") from exc
+            _check_info_key(common.env, common.true_metric)
+            if common.true_metric.kind == "success" and not common.true_metric.resolved:
+                raise ConfigError(
+                    f"trainer 'tabular_q': true metric {common.true_metric.describe()}; set "
+                    '[true_metric] threshold = X or fn = "module:predicate", or use '
+                    'kind = "env_reward".'
+                )
+            model = envs[TRAIN_ENV]
+            runs = len(group)
+            q_bytes = runs * model.n_states * model.n_actions * 8
+            if q_bytes > MAX_Q_BYTES:
+                raise ConfigError(
+                    f"trainer 'tabular_q': {runs} runs x {model.n_states} states x "
+                    f"{model.n_actions} actions of Q-values need {q_bytes / 2**30:.1f} GiB, more "
+                    f"than the limit of {MAX_Q_BYTES / 2**30:.0f} GiB; use fewer seeds."
+                )
+            seen: set[str] = set()
+            for t in group:
+                if t.variant.name in seen:
+                    continue
+                seen.add(t.variant.name)
+                try:
+                    self._variant_tables(t.variant, envs)
+                except RewardlabError as exc:
+                    raise ConfigError(f"trainer 'tabular_q': {exc}") from exc
+
+    @staticmethod
+    def _models(common: Any) -> dict[str, TabularModel]:
+        """The tabular models of the training env and every env variant, checked."""
+        gamma = float(common.gamma)
+        model = TabularModel.from_env_spec(common.env, gamma)
+        envs = {TRAIN_ENV: model}
+        for name, spec in common.env_variants.items():
+            envs[name] = TabularModel.from_env_spec(spec, gamma, name)
+            model.check_same_spaces(envs[name])
+        for m in envs.values():
+            if m.time_limit <= 0:
+                raise InvalidParameterError(
+                    f"{m.label} has no time limit; the tabular engine needs one to end evaluation "
+                    "episodes. Set max_episode_steps on the env (EnvSpec(max_episode_steps=...))."
+                )
+        return envs
 
     def train(self, task: Any) -> RunResult:
         """Train one run (a batch of one)."""
@@ -311,17 +401,8 @@ class TabularQTrainer:
             raise InvalidParameterError(
                 f"tabular_q: budget must be a positive int, got {budget!r}."
             )
-        model = TabularModel.from_env_spec(common.env, gamma)
-        envs = {TRAIN_ENV: model}
-        for name, spec in common.env_variants.items():
-            envs[name] = TabularModel.from_env_spec(spec, gamma, name)
-            model.check_same_spaces(envs[name])
-        for m in envs.values():
-            if m.time_limit <= 0:
-                raise InvalidParameterError(
-                    f"{m.label} has no time limit; the tabular engine needs one to end evaluation "
-                    "episodes. Set max_episode_steps on the env (EnvSpec(max_episode_steps=...))."
-                )
+        envs = self._models(common)
+        model = envs[TRAIN_ENV]
         _check_info_key(common.env, common.true_metric)
         out: dict[int, RunResult] = {}
         tables: dict[str, dict[str, RewardTable]] = {}  # variant -> env -> table
