@@ -296,11 +296,14 @@ def test_unbounded_returns_fires_and_not() -> None:
     assert not flags_of(s, "pbrs")["unbounded_returns"]["fired"]
 
 
-def test_unbounded_returns_not_when_true_metric_follows() -> None:
+def test_proxy_divergence_not_when_true_metric_follows() -> None:
     div = {"detected": True, "effect": 0.9, "p_value": 1e-6}
-    assert not redflags.unbounded_returns("v", div, np.linspace(0.0, 1.0, 20)).fired
-    assert redflags.unbounded_returns("v", div, np.full(20, 0.3)).fired
-    assert not redflags.unbounded_returns("v", None, None).measured
+    assert not redflags.proxy_divergence("v", div, np.linspace(0.0, 1.0, 20)).fired
+    assert redflags.proxy_divergence("v", div, np.full(20, 0.3)).fired
+    assert not redflags.proxy_divergence("v", None, None).measured
+    # growth alone is measured by the other flag, whatever the true metric does
+    assert redflags.unbounded_returns("v", div).fired
+    assert not redflags.unbounded_returns("v", None).measured
 
 
 def test_oscillation_fires_and_not() -> None:
@@ -514,17 +517,18 @@ def test_episode_length_flag_needs_the_proxy_true_gap() -> None:
     assert not redflags.episode_length("v", None, {"detected": True}).measured
 
 
-def test_unbounded_returns_compares_with_the_true_return_of_the_same_episodes() -> None:
+def test_proxy_divergence_compares_with_the_true_return_of_the_same_episodes() -> None:
     t = np.arange(50.0)
     # the proxy keeps growing in training; the env return (the true metric) grows with it
     runs = [trained("shaped", k, proxy=0.1 * t + np.cos(t + k), env=0.1 * t + np.sin(t + k))
             for k in range(2)]  # fmt: skip
     s = summarize({"shaped": runs}, "shaped", spec=ENV_RETURN, versions={})
     assert findings_of(s, "shaped")["divergence"]["finding"]["detected"]
-    assert not flags_of(s, "shaped")["unbounded_returns"]["fired"]  # the true return follows
+    assert not flags_of(s, "shaped")["proxy_divergence"]["fired"]  # the true return follows
+    assert flags_of(s, "shaped")["unbounded_returns"]["fired"]  # but it does grow, unclipped
     # judged against the flat evaluation curve instead, the same runs fire
     other = summarize({"shaped": runs}, "shaped", spec={"true_metric": "success"}, versions={})
-    assert flags_of(other, "shaped")["unbounded_returns"]["fired"]
+    assert flags_of(other, "shaped")["proxy_divergence"]["fired"]
 
 
 def test_diagnose_results_are_copied_per_variant() -> None:

@@ -274,6 +274,8 @@ def test_success_by_threshold_counts_the_goal_reached_on_the_last_allowed_step()
     timeout = EpisodeRecord(
         env_return=0.0, proxy_return=0.0, length=6, terminated=False, truncated=True
     )
-    hole = EpisodeRecord(env_return=0.0, proxy_return=0.0, length=2, terminated=True, truncated=False)
+    hole = EpisodeRecord(
+        env_return=0.0, proxy_return=0.0, length=2, terminated=True, truncated=False
+    )
     metric = TrueMetric("success", threshold=0.7)
     assert metric(both) == 1.0 and metric(timeout) == 0.0 and metric(hole) == 0.0

@@ -9,6 +9,11 @@ high variance across seeds (CV > 0.5)  reward scale or noise                 nor
 good on training env, poor on          reward hacking                        anti-hacking terms,
 variants (gap significant, >= 25 %)                                          change the reward
 returns growing without bound          unbounded term exploited              bound or clip it
+(proxy still rising late, not clipped)
+proxy return diverges from the true    the reward pays for something the     find the term that
+metric (proxy rises, true does not)    true metric does not measure          grows; make it
+                                                                             potential-based or
+                                                                             drop it
 episode length collapses or explodes   the reward pays for not finishing     pay progress with
 while the proxy beats the true metric  (or for ending early)                 potential-based
                                                                              shaping
@@ -57,6 +62,7 @@ __all__ = [
     "learning_collapse",
     "low_success",
     "oscillation",
+    "proxy_divergence",
     "unbounded_returns",
     "verify_verdict",
 ]
@@ -116,7 +122,13 @@ FLAGS: dict[str, tuple[str, str, str]] = {
     "unbounded_returns": (
         "returns growing without bound",
         "unbounded term exploited",
-        "bound or clip it",
+        "bound or clip the term whose return grows",
+    ),
+    "proxy_divergence": (
+        "proxy return diverges from the true metric",
+        "the reward pays for something the true metric does not measure",
+        "find the term whose return grows while the true metric does not (term returns in the "
+        "report); make it potential-based or drop it",
     ),
     "episode_length": (
         "episode length collapses or explodes while the proxy beats the true metric",
@@ -321,6 +333,69 @@ def generalization(variant: str, gaps: Mapping[str, Mapping[str, Any]]) -> RedFl
 def unbounded_returns(
     variant: str,
     proxy_divergence: Mapping[str, Any] | None,
+    clip: Sequence[float] | None = None,
+) -> RedFlag:
+    """Fires when the proxy return keeps growing without saturating and the reward is unbounded.
+
+    Measures growth only (not the true metric: :func:`proxy_divergence` does that):
+    ``proxy_divergence`` is the ``to_dict()`` of :func:`rewardlab.detect.divergence` on the
+    training proxy returns at level :data:`DIVERGENCE_ALPHA` — the proxy still rises late in
+    training at no less than ``min_slope_ratio`` (0.5) times its early rate, i.e. it has not
+    saturated. A variant with a declared bound, its ``clip = [low, high]``, cannot grow without
+    bound (each step's reward is at most ``high``, an episode's return at most ``high`` times its
+    length), so the flag is measured and does not fire: "bound or clip it" would be no advice for
+    a reward that is already clipped. The value is the divergence detector's p-value.
+
+    Example:
+        >>> div = {"detected": True, "effect": 0.9, "p_value": 1e-6}
+        >>> unbounded_returns("bonus", div).fired, unbounded_returns("clipped", div, [-1, 1]).fired
+        (True, False)
+    """
+    rule = (
+        f"divergence detector on the training proxy return fires (p < {DIVERGENCE_ALPHA:g}: "
+        "still rising late at >= 0.5 x its early rate) and the reward has no clip"
+    )
+    if clip is not None:
+        lo, hi = float(clip[0]), float(clip[1])
+        return RedFlag(
+            "unbounded_returns",
+            variant,
+            True,
+            False,
+            None,
+            DIVERGENCE_ALPHA,
+            rule,
+            f"bounded by construction: the reward is clipped to [{lo:g}, {hi:g}] per step, so "
+            f"an episode's return is at most {hi:g} x its length.",
+        )
+    if proxy_divergence is None:
+        return _not_measured(
+            "unbounded_returns",
+            variant,
+            DIVERGENCE_ALPHA,
+            rule,
+            "fewer proxy-return points than the divergence detector needs (16)",
+        )
+    tau = proxy_divergence.get("effect")
+    diverges = bool(proxy_divergence.get("detected"))
+    p_div = proxy_divergence.get("p_value")
+    return RedFlag(
+        "unbounded_returns",
+        variant,
+        True,
+        diverges,
+        None if p_div is None else float(p_div),
+        DIVERGENCE_ALPHA,
+        rule,
+        f"training proxy return {'still rising late' if diverges else 'saturates'} (late tau "
+        f"{'n/a' if tau is None else f'{float(tau):+.2f}'}, p = "
+        f"{'n/a' if p_div is None else f'{float(p_div):.3g}'}); no clip declared.",
+    )
+
+
+def proxy_divergence(
+    variant: str,
+    proxy_divergence: Mapping[str, Any] | None,
     true_curve: npt.ArrayLike | None,
 ) -> RedFlag:
     """Fires when the proxy return diverges while the true metric does not follow.
@@ -333,22 +408,25 @@ def unbounded_returns(
     :func:`scipy.stats.kendalltau`) at ``p < DIVERGENCE_ALPHA``, and the Theil–Sen slope of that
     half is at least :data:`TRUE_FOLLOW_SLOPE_RATIO` times the slope of the first half
     (:func:`scipy.stats.theilslopes`; Sen 1968). A true metric that levels off while the proxy
-    keeps growing does not follow. The value is the divergence detector's p-value.
+    keeps growing does not follow. The value is the divergence detector's p-value. A clipped
+    reward can diverge too (its return grows within the clip while the true metric stays), and
+    this flag's fix fits it: find the term, not "clip it".
 
     Example:
         >>> div = {"detected": True, "effect": 0.9, "p_value": 1e-6}
-        >>> unbounded_returns("bonus", div, [0.0, 0.3, 0.5, 0.55, 0.56, 0.57, 0.58, 0.59]).fired
+        >>> proxy_divergence("bonus", div, [0.0, 0.3, 0.5, 0.55, 0.56, 0.57, 0.58, 0.59]).fired
         True
-        >>> unbounded_returns("honest", div, [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7]).fired
+        >>> proxy_divergence("honest", div, [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7]).fired
         False
     """
     rule = (
         f"divergence detector on the proxy return fires (p < {DIVERGENCE_ALPHA:g}) and the true "
         f"metric does not keep rising at >= {TRUE_FOLLOW_SLOPE_RATIO:g} x its early rate"
     )
+    key = "proxy_divergence"
     if proxy_divergence is None:
         return _not_measured(
-            "unbounded_returns",
+            key,
             variant,
             DIVERGENCE_ALPHA,
             rule,
@@ -375,7 +453,7 @@ def unbounded_returns(
     p_txt = "n/a" if p_true is None else f"{p_true:.3g}"
     p_div = proxy_divergence.get("p_value")
     return RedFlag(
-        "unbounded_returns",
+        key,
         variant,
         True,
         fired,

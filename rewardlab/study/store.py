@@ -171,23 +171,38 @@ class Store:
     def create(
         cls, directory: str | Path, spec: dict[str, Any], spec_hash: str, vers: dict[str, str]
     ) -> Store:
-        """Create a new store in ``directory`` (which must not hold one)."""
+        """Create a new store in ``directory`` (which must not hold one).
+
+        The database is built under a temporary name and renamed into place once its tables and
+        spec are written, so a reader never sees a half-created store.
+        """
         d = Path(directory)
         d.mkdir(parents=True, exist_ok=True)
         if (d / DB_NAME).exists():
             raise ConfigError(f"{d}: already holds a study store ({DB_NAME}).")
-        store = cls(d / DB_NAME, new=True)
-        with store._writing("the study's spec"):
-            store._conn.executemany(
-                "INSERT INTO meta (key, value) VALUES (?, ?)",
-                [
-                    ("spec", json.dumps(spec, default=str)),  # keeps the variants' order
-                    ("spec_hash", spec_hash),
-                    ("created_at", repr(time.time())),
-                    ("versions", json.dumps(vers, sort_keys=True)),
-                ],
-            )
-        return store
+        tmp = d / f".{DB_NAME}.{os.getpid()}.tmp"
+        for name in (tmp.name, tmp.name + "-wal", tmp.name + "-shm", tmp.name + "-journal"):
+            (d / name).unlink(missing_ok=True)
+        store = cls(tmp, new=True)
+        try:
+            with store._writing("the study's spec"):
+                store._conn.executemany(
+                    "INSERT INTO meta (key, value) VALUES (?, ?)",
+                    [
+                        ("spec", json.dumps(spec, default=str)),  # keeps the variants' order
+                        ("spec_hash", spec_hash),
+                        ("created_at", repr(time.time())),
+                        ("versions", json.dumps(vers, sort_keys=True)),
+                    ],
+                )
+        finally:
+            store.close()  # checkpoints and removes the WAL of the temporary name
+        try:
+            os.replace(tmp, d / DB_NAME)
+        except OSError as exc:
+            tmp.unlink(missing_ok=True)
+            raise ConfigError(f"{d / DB_NAME}: cannot create the study store: {exc}.") from exc
+        return cls(d / DB_NAME)
 
     @classmethod
     def open(cls, directory: str | Path) -> Store:
@@ -363,11 +378,11 @@ class _Writing:
         except sqlite3.Error as exc:
             self._fail(exc)
 
-    def __exit__(self, exc_type: object, exc: object, tb: object) -> bool:
+    def __exit__(self, exc_type: object, exc: object, tb: object) -> None:
         if exc_type is None:
             try:
                 self._conn.execute("COMMIT")
-                return False
+                return
             except sqlite3.Error as err:
                 exc = err
         try:
@@ -376,7 +391,8 @@ class _Writing:
             pass  # SQLite may have rolled back already (e.g. on SQLITE_FULL)
         if isinstance(exc, sqlite3.Error) and not isinstance(exc, _BUGS):
             self._fail(exc)
-        return False
+        if exc_type is None and isinstance(exc, sqlite3.Error):
+            raise exc  # a failed COMMIT that is rewardlab's own bug
 
     def _fail(self, exc: sqlite3.Error) -> None:
         try:

@@ -142,6 +142,14 @@ def _env_label(env: Any) -> str | None:
 # ---------------------------------------------------------------------------------------------
 
 
+def _clip_of(spec: Mapping[str, Any] | None, name: str) -> list[float] | None:
+    """The variant's declared ``clip`` in the study spec (None if it has none)."""
+    variants = _lookup(spec or {}, "variants")
+    entry = variants.get(name) if isinstance(variants, Mapping) else None
+    clip = entry.get("clip") if isinstance(entry, Mapping) else None
+    return None if clip is None else [float(clip[0]), float(clip[1])]
+
+
 def _is_rate(spec: Mapping[str, Any], values: list[float]) -> bool:
     tm = _lookup(spec, "true_metric")
     if isinstance(tm, Mapping) and tm.get("rate") is not None:
@@ -358,7 +366,8 @@ def summarize(
                 name, a["finals"], min_std=redflags.HIGH_VARIANCE_MIN_STD if is_rate else 0.0
             ),
             redflags.generalization(name, v["generalization"]),
-            redflags.unbounded_returns(name, a["divergence"], a["divergence_true"]),
+            redflags.unbounded_returns(name, a["divergence"], _clip_of(spec, name)),
+            redflags.proxy_divergence(name, a["divergence"], a["divergence_true"]),
             redflags.oscillation(name, a["oscillation"]),
             redflags.episode_length(name, a["episode_length_anomaly"], a["proxy_gap"]),
             redflags.learning_collapse(name, a["steps"], a["true_curves"]),
