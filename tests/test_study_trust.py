@@ -205,7 +205,7 @@ def test_validate_exit_codes_0_3_2_and_the_last_line(helpers, capsys):
     ok = study_toml(helpers / "ok.toml", TINY + '[true_metric]\nkind = "env_reward"\n')
     assert main(["validate", str(ok), "--out", str(helpers / "ok"), "--workers", "1",
                  "--no-progress"]) == 0  # fmt: skip
-    out = capsys.readouterr().out.strip().splitlines()
+    out = capsys.readouterr().err.strip().splitlines()
     assert out[-1] == "all 2 runs finished."
     tail = '[true_metric]\nkind = "env_reward"\n[trainer]\nname = "trust_helpers:flaky"\n'
     flaky = study_toml(helpers / "flaky.toml", TINY.replace('"tiny"', '"f"') + tail)

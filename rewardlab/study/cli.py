@@ -106,7 +106,7 @@ def _run(study: Any, args: argparse.Namespace) -> int:
         return 130
     _finish(res.summary, res.report, args.json)
     line, code = outcome_line(res.summary, len(study.variants) * len(study.seeds))
-    print(line, file=sys.stderr if code else sys.stdout, flush=True)
+    print(line, file=sys.stderr, flush=True)  # stderr: --json keeps stdout pure JSON
     return code
 
 

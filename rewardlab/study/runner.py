@@ -1,11 +1,20 @@
 """Run a study: every (variant × seed) training, resumable, then statistics and the report.
 
-:func:`run_study` opens (or creates) the study's store, skips the runs already finished there,
+Before any work and before anything is written, :func:`run_study` checks ``out``
+(:func:`check_out_dir`) and runs the preflight (:mod:`rewardlab.study.preflight`: rewards, envs,
+the success signal, the trainer's hyperparameters), so a spec error raises
+:class:`~rewardlab.errors.ConfigError` and trains nothing. It then takes the directory's writer
+lock (:class:`~rewardlab.study.store.StoreLock`), opens (or creates) the study's store, skips the
+runs already finished there,
 dispatches the rest to a backend in work units, records each unit's runs the moment it returns
 (one transaction per unit), and finally summarizes every recorded run into ``summary.json``,
 ``report.html`` and a terminal table. Interrupting it (Ctrl-C) stops cleanly: finished runs stay in
 the store and the next invocation with the same ``out`` resumes from there. Failed runs (a trainer
-raised) are recorded with their traceback and retried on resume.
+raised) are recorded with their traceback and retried on resume. A store this invocation created
+is removed again if the study fails before its first run is recorded (so the corrected spec runs
+on the same ``out``). With nothing left to do and a store whose content
+(:meth:`~rewardlab.study.store.Store.summary_digest`) is the one the report on disk was built
+from, the summary is read back from ``summary.json`` instead of recomputed.
 """
 
 from __future__ import annotations
