@@ -576,3 +576,15 @@ def test_a_finished_study_with_nothing_to_do_does_not_rebuild_its_report(tmp_pat
     (tmp_path / "summary.json").unlink()  # the digest no longer matches what is on disk
     third = run_study(tiny(), out=tmp_path, workers=1, progress=False)
     assert (tmp_path / "summary.json").is_file() and third.ran == 0
+
+
+def test_a_function_trainer_refuses_keys_its_signature_does_not_take():
+    from rewardlab.study.trainers.base import FunctionTrainer
+
+    def walker(env_factory, reward, seed, budget, evaluate, speed=1):
+        evaluate(lambda obs: 0, budget)
+
+    tasks = tabular_tasks({"sped": 2})
+    with pytest.raises(ConfigError, match=r"cannot take the \[trainer\] keys \['sped'\]"):
+        FunctionTrainer(walker, name="walker").preflight(tasks)
+    FunctionTrainer(walker, name="walker").preflight(tabular_tasks({"speed": 2}))

@@ -197,6 +197,22 @@ class FunctionTrainer:
         self.fn = fn
         self.name = name or getattr(fn, "__qualname__", "function")
 
+    def preflight(self, tasks: list[Any]) -> None:
+        """Refuse ``[trainer]`` keys that ``fn``'s signature does not take (before any work)."""
+        try:
+            sig = inspect.signature(self.fn)
+        except (TypeError, ValueError):
+            return  # a builtin or C function: nothing to check against
+        for hp in {repr(sorted(t.hyperparams.items())): t.hyperparams for t in tasks}.values():
+            try:
+                sig.bind(None, None, 0, 1, None, **hp)
+            except TypeError as exc:
+                raise ConfigError(
+                    f"trainer {self.name!r}: its function {self.name}{sig} cannot take the "
+                    f"[trainer] keys {sorted(hp)}: {exc}. Remove them or add them to the "
+                    "function's parameters."
+                ) from None
+
     def train(self, task: Any) -> RunResult:
         """Run ``fn`` for one task; failures come back as a failed ``RunResult``."""
         start = time.perf_counter()
