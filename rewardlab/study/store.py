@@ -466,8 +466,6 @@ class StoreLock:
     @classmethod
     def acquire(cls, directory: str | Path) -> StoreLock:
         """Lock ``directory`` (created if missing) for this process, or raise ConfigError."""
-        import fcntl
-
         d = Path(directory)
         try:
             d.mkdir(parents=True, exist_ok=True)
@@ -479,9 +477,7 @@ class StoreLock:
                 fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
             except OSError as exc:
                 raise ConfigError(f"{path}: cannot create the study lock: {exc}.") from exc
-            try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except BlockingIOError:
+            if not _try_lock(fd):
                 holder = _read_pid(fd)
                 os.close(fd)
                 raise ConfigError(
@@ -507,6 +503,8 @@ class StoreLock:
             return
         try:
             self.path.unlink(missing_ok=True)
+        except OSError:
+            pass  # Windows cannot unlink an open file; the next holder locks the same one
         finally:
             os.close(self._fd)  # closing drops the flock
             self._fd = -1
@@ -516,6 +514,28 @@ class StoreLock:
 
     def __exit__(self, *exc: object) -> None:
         self.release()
+
+
+def _try_lock(fd: int) -> bool:
+    """An exclusive, non-blocking lock on ``fd`` that dies with its process; False if held.
+
+    ``fcntl.flock`` on POSIX, ``msvcrt.locking`` of the first byte on Windows.
+    """
+    try:
+        import fcntl
+    except ImportError:  # Windows
+        import msvcrt
+
+        try:
+            msvcrt.locking(fd, msvcrt.LK_NBLCK, 1)  # type: ignore[attr-defined]
+        except OSError:
+            return False
+        return True
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return False
+    return True
 
 
 def _read_pid(fd: int) -> int | None:
