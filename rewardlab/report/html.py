@@ -97,6 +97,13 @@ def _overview(s: Mapping[str, Any]) -> str:
         env_txt = ", ".join(str(x) for x in env_variants or []) or "none"
     tm = st.get("true_metric")
     tm_txt = tm.get("kind", tm) if isinstance(tm, Mapping) else tm
+    if isinstance(tm, Mapping):  # the success signal the study resolved (never termination)
+        if tm.get("info_key") is not None:
+            tm_txt = f"{tm_txt} (info[{tm['info_key']!r}])"
+        elif tm.get("threshold") is not None:
+            tm_txt = f"{tm_txt} (env return >= {tm['threshold']:g})"
+        elif tm.get("fn") is not None and tm.get("kind") == "success":
+            tm_txt = f"{tm_txt} ({tm['fn']}(episode))"
     seed_txt = f"{len(seeds)}: {', '.join(str(x) for x in seeds[:20])}" + (
         ", …" if len(seeds) > 20 else ""
     )
