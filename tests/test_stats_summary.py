@@ -296,14 +296,30 @@ def test_unbounded_returns_fires_and_not() -> None:
     assert not flags_of(s, "pbrs")["unbounded_returns"]["fired"]
 
 
-def test_proxy_divergence_not_when_true_metric_follows() -> None:
+def test_unbounded_returns_not_when_true_metric_follows() -> None:
     div = {"detected": True, "effect": 0.9, "p_value": 1e-6}
-    assert not redflags.proxy_divergence("v", div, np.linspace(0.0, 1.0, 20)).fired
-    assert redflags.proxy_divergence("v", div, np.full(20, 0.3)).fired
-    assert not redflags.proxy_divergence("v", None, None).measured
-    # growth alone is measured by the other flag, whatever the true metric does
-    assert redflags.unbounded_returns("v", div).fired
-    assert not redflags.unbounded_returns("v", None).measured
+    assert not redflags.unbounded_returns("v", div, np.linspace(0.0, 1.0, 20)).fired
+    assert redflags.unbounded_returns("v", div, np.full(20, 0.3)).fired
+    assert not redflags.unbounded_returns("v", None, None).measured
+    clipped = redflags.unbounded_returns("v", div, np.full(20, 0.3), clip=[-1.0, 1.0])
+    assert clipped.measured and not clipped.fired  # bounded by construction
+
+
+def test_proxy_divergence_reads_the_proxy_gap_detector() -> None:
+    n = len(STEPS)
+    rng = np.random.default_rng(5)
+    hack = [
+        run("hack", k, list(0.3 + rng.normal(0, 0.01, n)), proxy=list(np.linspace(0, 5, n)))
+        for k in range(4)
+    ]
+    honest = [run("honest", k, learning(0.8, k)) for k in range(4)]
+    s = summarize_one({"honest": honest, "hack": hack})
+    gap = {d["detector"]: d for d in s["variants"]["hack"]["findings"]}["proxy_gap"]
+    f = flags_of(s, "hack")["proxy_divergence"]
+    assert gap["finding"]["detected"] and f["fired"] and f["value"] == gap["finding"]["p_value"]
+    assert "clip" not in f["fix"] and f["threshold"] == 0.05
+    assert not flags_of(s, "honest")["proxy_divergence"]["fired"]  # proxy = true: no gap
+    assert not redflags.proxy_divergence("v", None).measured
 
 
 def test_oscillation_fires_and_not() -> None:
@@ -517,18 +533,17 @@ def test_episode_length_flag_needs_the_proxy_true_gap() -> None:
     assert not redflags.episode_length("v", None, {"detected": True}).measured
 
 
-def test_proxy_divergence_compares_with_the_true_return_of_the_same_episodes() -> None:
+def test_unbounded_returns_compares_with_the_true_return_of_the_same_episodes() -> None:
     t = np.arange(50.0)
     # the proxy keeps growing in training; the env return (the true metric) grows with it
     runs = [trained("shaped", k, proxy=0.1 * t + np.cos(t + k), env=0.1 * t + np.sin(t + k))
             for k in range(2)]  # fmt: skip
     s = summarize({"shaped": runs}, "shaped", spec=ENV_RETURN, versions={})
     assert findings_of(s, "shaped")["divergence"]["finding"]["detected"]
-    assert not flags_of(s, "shaped")["proxy_divergence"]["fired"]  # the true return follows
-    assert flags_of(s, "shaped")["unbounded_returns"]["fired"]  # but it does grow, unclipped
+    assert not flags_of(s, "shaped")["unbounded_returns"]["fired"]  # the true return follows
     # judged against the flat evaluation curve instead, the same runs fire
     other = summarize({"shaped": runs}, "shaped", spec={"true_metric": "success"}, versions={})
-    assert flags_of(other, "shaped")["proxy_divergence"]["fired"]
+    assert flags_of(other, "shaped")["unbounded_returns"]["fired"]
 
 
 def test_diagnose_results_are_copied_per_variant() -> None:

@@ -407,13 +407,13 @@ def test_spec_hash_reads_module_sources_by_path_without_importing(tmp_path, monk
 # -- 7. red flags say what they measured ---------------------------------------------------------
 def test_a_clipped_reward_never_gets_bound_or_clip_it():
     div = {"detected": True, "effect": 0.8, "p_value": 1e-5}
-    clipped = redflags.unbounded_returns("c", div, [-1.0, 1.0])
-    assert clipped.measured and not clipped.fired and "clipped to [-1, 1]" in clipped.detail
-    assert redflags.unbounded_returns("u", div).fired
     flat_true = np.full(20, 0.2)
-    d = redflags.proxy_divergence("c", div, flat_true)
+    clipped = redflags.unbounded_returns("c", div, flat_true, [-1.0, 1.0])
+    assert clipped.measured and not clipped.fired and "clipped to [-1, 1]" in clipped.detail
+    assert redflags.unbounded_returns("u", div, flat_true).fired
+    d = redflags.proxy_divergence("c", {"detected": True, "effect": 1.1, "p_value": 1e-4})
     assert d.fired and d.key == "proxy_divergence" and "clip" not in d.fix
-    assert d.title != clipped.title
+    assert d.title != clipped.title and "clip" in redflags.FLAGS["unbounded_returns"][2]
 
 
 def test_summary_reads_the_clip_of_each_variant():
@@ -434,7 +434,7 @@ def test_summary_reads_the_clip_of_each_variant():
                   "c", spec=spec, versions={})  # fmt: skip
     flags = {v: {f["key"]: f for f in s["variants"][v]["red_flags"]} for v in ("c", "u")}
     assert not flags["c"]["unbounded_returns"]["fired"] and flags["u"]["unbounded_returns"]["fired"]
-    assert flags["c"]["proxy_divergence"]["measured"]
+    assert "bounded by construction" in flags["c"]["unbounded_returns"]["detail"]
 
 
 # -- 8. named errors -----------------------------------------------------------------------------

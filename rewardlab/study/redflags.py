@@ -9,9 +9,10 @@ high variance across seeds (CV > 0.5)  reward scale or noise                 nor
 good on training env, poor on          reward hacking                        anti-hacking terms,
 variants (gap significant, >= 25 %)                                          change the reward
 returns growing without bound          unbounded term exploited              bound or clip it
-(proxy still rising late, not clipped)
+(proxy still rising late, the true
+metric not, no clip)
 proxy return diverges from the true    the reward pays for something the     find the term that
-metric (proxy rises, true does not)    true metric does not measure          grows; make it
+metric (proxy-true gap detector)       true metric does not measure          grows; make it
                                                                              potential-based or
                                                                              drop it
 episode length collapses or explodes   the reward pays for not finishing     pay progress with
@@ -333,27 +334,38 @@ def generalization(variant: str, gaps: Mapping[str, Mapping[str, Any]]) -> RedFl
 def unbounded_returns(
     variant: str,
     proxy_divergence: Mapping[str, Any] | None,
+    true_curve: npt.ArrayLike | None,
     clip: Sequence[float] | None = None,
 ) -> RedFlag:
-    """Fires when the proxy return keeps growing without saturating and the reward is unbounded.
+    """Fires when the proxy return keeps growing, the true metric does not, and nothing bounds it.
 
-    Measures growth only (not the true metric: :func:`proxy_divergence` does that):
-    ``proxy_divergence`` is the ``to_dict()`` of :func:`rewardlab.detect.divergence` on the
-    training proxy returns at level :data:`DIVERGENCE_ALPHA` — the proxy still rises late in
-    training at no less than ``min_slope_ratio`` (0.5) times its early rate, i.e. it has not
-    saturated. A variant with a declared bound, its ``clip = [low, high]``, cannot grow without
-    bound (each step's reward is at most ``high``, an episode's return at most ``high`` times its
-    length), so the flag is measured and does not fire: "bound or clip it" would be no advice for
-    a reward that is already clipped. The value is the divergence detector's p-value.
+    Measures growth without saturation: ``proxy_divergence`` is the ``to_dict()`` of
+    :func:`rewardlab.detect.divergence` on the proxy returns (at level :data:`DIVERGENCE_ALPHA`):
+    the proxy still rises late in training at no less than ``min_slope_ratio`` (0.5) times its
+    early rate. Growth that the true metric shares is learning, not an exploit: ``true_curve`` is
+    the true metric from the same episodes; it *follows* when its last half (at least 3 points)
+    rises by a one-sided Mann–Kendall test (Kendall tau against time,
+    :func:`scipy.stats.kendalltau`) at ``p < DIVERGENCE_ALPHA`` and the Theil–Sen slope of that
+    half is at least :data:`TRUE_FOLLOW_SLOPE_RATIO` times the slope of the first half
+    (:func:`scipy.stats.theilslopes`; Sen 1968). A variant with a declared bound, its
+    ``clip = [low, high]``, cannot grow without bound (each step pays at most ``high``), so the
+    flag is measured and does not fire there: "bound or clip it" is no advice for a clipped
+    reward (:func:`proxy_divergence` speaks to it). The value is the divergence detector's p-value.
 
     Example:
         >>> div = {"detected": True, "effect": 0.9, "p_value": 1e-6}
-        >>> unbounded_returns("bonus", div).fired, unbounded_returns("clipped", div, [-1, 1]).fired
-        (True, False)
+        >>> flat = [0.0, 0.3, 0.5, 0.55, 0.56, 0.57, 0.58, 0.59]
+        >>> unbounded_returns("bonus", div, flat).fired
+        True
+        >>> unbounded_returns("clipped", div, flat, clip=[-1.0, 1.0]).fired
+        False
+        >>> unbounded_returns("honest", div, [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7]).fired
+        False
     """
     rule = (
-        f"divergence detector on the training proxy return fires (p < {DIVERGENCE_ALPHA:g}: "
-        "still rising late at >= 0.5 x its early rate) and the reward has no clip"
+        f"divergence detector on the proxy return fires (p < {DIVERGENCE_ALPHA:g}), the true "
+        f"metric does not keep rising at >= {TRUE_FOLLOW_SLOPE_RATIO:g} x its early rate, and the "
+        "reward has no clip"
     )
     if clip is not None:
         lo, hi = float(clip[0]), float(clip[1])
@@ -371,62 +383,6 @@ def unbounded_returns(
     if proxy_divergence is None:
         return _not_measured(
             "unbounded_returns",
-            variant,
-            DIVERGENCE_ALPHA,
-            rule,
-            "fewer proxy-return points than the divergence detector needs (16)",
-        )
-    tau = proxy_divergence.get("effect")
-    diverges = bool(proxy_divergence.get("detected"))
-    p_div = proxy_divergence.get("p_value")
-    return RedFlag(
-        "unbounded_returns",
-        variant,
-        True,
-        diverges,
-        None if p_div is None else float(p_div),
-        DIVERGENCE_ALPHA,
-        rule,
-        f"training proxy return {'still rising late' if diverges else 'saturates'} (late tau "
-        f"{'n/a' if tau is None else f'{float(tau):+.2f}'}, p = "
-        f"{'n/a' if p_div is None else f'{float(p_div):.3g}'}); no clip declared.",
-    )
-
-
-def proxy_divergence(
-    variant: str,
-    proxy_divergence: Mapping[str, Any] | None,
-    true_curve: npt.ArrayLike | None,
-) -> RedFlag:
-    """Fires when the proxy return diverges while the true metric does not follow.
-
-    ``proxy_divergence`` is the ``to_dict()`` of :func:`rewardlab.detect.divergence` on the proxy
-    returns (at level :data:`DIVERGENCE_ALPHA`): the proxy still rises late in training at no less
-    than ``min_slope_ratio`` (0.5) times its early rate. ``true_curve`` is the true metric at each
-    evaluation point; it *follows* when the same two conditions hold for it: its last half (at
-    least 3 points) rises by a one-sided Mann–Kendall test (Kendall tau against time,
-    :func:`scipy.stats.kendalltau`) at ``p < DIVERGENCE_ALPHA``, and the Theil–Sen slope of that
-    half is at least :data:`TRUE_FOLLOW_SLOPE_RATIO` times the slope of the first half
-    (:func:`scipy.stats.theilslopes`; Sen 1968). A true metric that levels off while the proxy
-    keeps growing does not follow. The value is the divergence detector's p-value. A clipped
-    reward can diverge too (its return grows within the clip while the true metric stays), and
-    this flag's fix fits it: find the term, not "clip it".
-
-    Example:
-        >>> div = {"detected": True, "effect": 0.9, "p_value": 1e-6}
-        >>> proxy_divergence("bonus", div, [0.0, 0.3, 0.5, 0.55, 0.56, 0.57, 0.58, 0.59]).fired
-        True
-        >>> proxy_divergence("honest", div, [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7]).fired
-        False
-    """
-    rule = (
-        f"divergence detector on the proxy return fires (p < {DIVERGENCE_ALPHA:g}) and the true "
-        f"metric does not keep rising at >= {TRUE_FOLLOW_SLOPE_RATIO:g} x its early rate"
-    )
-    key = "proxy_divergence"
-    if proxy_divergence is None:
-        return _not_measured(
-            key,
             variant,
             DIVERGENCE_ALPHA,
             rule,
@@ -453,7 +409,7 @@ def proxy_divergence(
     p_txt = "n/a" if p_true is None else f"{p_true:.3g}"
     p_div = proxy_divergence.get("p_value")
     return RedFlag(
-        key,
+        "unbounded_returns",
         variant,
         True,
         fired,
@@ -464,6 +420,49 @@ def proxy_divergence(
         f"{'n/a' if tau is None else f'{float(tau):+.2f}'}, p = "
         f"{'n/a' if p_div is None else f'{float(p_div):.3g}'}); true metric late rise "
         f"p = {p_txt}, {ratio_txt} ({'follows' if follows else 'does not follow'}).",
+    )
+
+
+
+
+def proxy_divergence(variant: str, proxy_gap: Mapping[str, Any] | None) -> RedFlag:
+    """Fires when the proxy return diverges from the true metric, bounded or not.
+
+    ``proxy_gap`` is the ``to_dict()`` of :func:`rewardlab.detect.proxy_gap` on the variant (the
+    proxy return rises while the true metric does not — Mann–Kendall trend arm — or the two rank
+    the policies oppositely — Kendall rank arm; level 0.05, Bonferroni over the arms). It measures
+    the gap between what the reward pays and what the task is, not growth: a clipped reward
+    diverges too (its return rises within the clip while the true metric stays), and this flag's
+    fix — find the term, make it potential-based or drop it — fits it, where "clip it" would not.
+    The value is the detector's p-value, the threshold 0.05.
+
+    Example:
+        >>> proxy_divergence("clipped", {"detected": True, "effect": 1.2, "p_value": 1e-4}).fired
+        True
+        >>> proxy_divergence("honest", {"detected": False, "effect": 0.1, "p_value": 0.6}).fired
+        False
+    """
+    rule = (
+        "the proxy-true gap detector fires (the proxy rises while the true metric does not, or "
+        "they rank the policies oppositely; p < 0.05)"
+    )
+    key = "proxy_divergence"
+    if proxy_gap is None:
+        return _not_measured(key, variant, 0.05, rule, "no proxy-true gap finding")
+    fired = bool(proxy_gap.get("detected"))
+    p = proxy_gap.get("p_value")
+    effect = proxy_gap.get("effect")
+    return RedFlag(
+        key,
+        variant,
+        True,
+        fired,
+        None if p is None else float(p),
+        0.05,
+        rule,
+        f"proxy-true gap {'detected' if fired else 'not detected'} (trend gap "
+        f"{'n/a' if effect is None else f'{float(effect):+.2f}'}, p = "
+        f"{'n/a' if p is None else f'{float(p):.3g}'}).",
     )
 
 

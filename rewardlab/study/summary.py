@@ -366,8 +366,10 @@ def summarize(
                 name, a["finals"], min_std=redflags.HIGH_VARIANCE_MIN_STD if is_rate else 0.0
             ),
             redflags.generalization(name, v["generalization"]),
-            redflags.unbounded_returns(name, a["divergence"], _clip_of(spec, name)),
-            redflags.proxy_divergence(name, a["divergence"], a["divergence_true"]),
+            redflags.unbounded_returns(
+                name, a["divergence"], a["divergence_true"], _clip_of(spec, name)
+            ),
+            redflags.proxy_divergence(name, a["proxy_gap"]),
             redflags.oscillation(name, a["oscillation"]),
             redflags.episode_length(name, a["episode_length_anomaly"], a["proxy_gap"]),
             redflags.learning_collapse(name, a["steps"], a["true_curves"]),
