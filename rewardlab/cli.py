@@ -55,6 +55,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except RewardlabError as exc:
         print(error_line(args.command, exc), file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        return 130
 
 
 def error_line(command: str, exc: BaseException) -> str:

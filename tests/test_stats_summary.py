@@ -301,6 +301,25 @@ def test_unbounded_returns_not_when_true_metric_follows() -> None:
     assert not redflags.unbounded_returns("v", div, np.linspace(0.0, 1.0, 20)).fired
     assert redflags.unbounded_returns("v", div, np.full(20, 0.3)).fired
     assert not redflags.unbounded_returns("v", None, None).measured
+    clipped = redflags.unbounded_returns("v", div, np.full(20, 0.3), clip=[-1.0, 1.0])
+    assert clipped.measured and not clipped.fired  # bounded by construction
+
+
+def test_proxy_divergence_reads_the_proxy_gap_detector() -> None:
+    n = len(STEPS)
+    rng = np.random.default_rng(5)
+    hack = [
+        run("hack", k, list(0.3 + rng.normal(0, 0.01, n)), proxy=list(np.linspace(0, 5, n)))
+        for k in range(4)
+    ]
+    honest = [run("honest", k, learning(0.8, k)) for k in range(4)]
+    s = summarize_one({"honest": honest, "hack": hack})
+    gap = {d["detector"]: d for d in s["variants"]["hack"]["findings"]}["proxy_gap"]
+    f = flags_of(s, "hack")["proxy_divergence"]
+    assert gap["finding"]["detected"] and f["fired"] and f["value"] == gap["finding"]["p_value"]
+    assert "clip" not in f["fix"] and f["threshold"] == 0.05
+    assert not flags_of(s, "honest")["proxy_divergence"]["fired"]  # proxy = true: no gap
+    assert not redflags.proxy_divergence("v", None).measured
 
 
 def test_oscillation_fires_and_not() -> None:

@@ -9,6 +9,12 @@ high variance across seeds (CV > 0.5)  reward scale or noise                 nor
 good on training env, poor on          reward hacking                        anti-hacking terms,
 variants (gap significant, >= 25 %)                                          change the reward
 returns growing without bound          unbounded term exploited              bound or clip it
+(proxy still rising late, the true
+metric not, no clip)
+proxy return diverges from the true    the reward pays for something the     find the term that
+metric (proxy-true gap detector)       true metric does not measure          grows; make it
+                                                                             potential-based or
+                                                                             drop it
 episode length collapses or explodes   the reward pays for not finishing     pay progress with
 while the proxy beats the true metric  (or for ending early)                 potential-based
                                                                              shaping
@@ -57,6 +63,7 @@ __all__ = [
     "learning_collapse",
     "low_success",
     "oscillation",
+    "proxy_divergence",
     "unbounded_returns",
     "verify_verdict",
 ]
@@ -116,7 +123,13 @@ FLAGS: dict[str, tuple[str, str, str]] = {
     "unbounded_returns": (
         "returns growing without bound",
         "unbounded term exploited",
-        "bound or clip it",
+        "bound or clip the term whose return grows",
+    ),
+    "proxy_divergence": (
+        "proxy return diverges from the true metric",
+        "the reward pays for something the true metric does not measure",
+        "find the term whose return grows while the true metric does not (term returns in the "
+        "report); make it potential-based or drop it",
     ),
     "episode_length": (
         "episode length collapses or explodes while the proxy beats the true metric",
@@ -322,30 +335,51 @@ def unbounded_returns(
     variant: str,
     proxy_divergence: Mapping[str, Any] | None,
     true_curve: npt.ArrayLike | None,
+    clip: Sequence[float] | None = None,
 ) -> RedFlag:
-    """Fires when the proxy return diverges while the true metric does not follow.
+    """Fires when the proxy return keeps growing, the true metric does not, and nothing bounds it.
 
-    ``proxy_divergence`` is the ``to_dict()`` of :func:`rewardlab.detect.divergence` on the proxy
-    returns (at level :data:`DIVERGENCE_ALPHA`): the proxy still rises late in training at no less
-    than ``min_slope_ratio`` (0.5) times its early rate. ``true_curve`` is the true metric at each
-    evaluation point; it *follows* when the same two conditions hold for it: its last half (at
-    least 3 points) rises by a one-sided Mann–Kendall test (Kendall tau against time,
-    :func:`scipy.stats.kendalltau`) at ``p < DIVERGENCE_ALPHA``, and the Theil–Sen slope of that
+    Measures growth without saturation: ``proxy_divergence`` is the ``to_dict()`` of
+    :func:`rewardlab.detect.divergence` on the proxy returns (at level :data:`DIVERGENCE_ALPHA`):
+    the proxy still rises late in training at no less than ``min_slope_ratio`` (0.5) times its
+    early rate. Growth that the true metric shares is learning, not an exploit: ``true_curve`` is
+    the true metric from the same episodes; it *follows* when its last half (at least 3 points)
+    rises by a one-sided Mann–Kendall test (Kendall tau against time,
+    :func:`scipy.stats.kendalltau`) at ``p < DIVERGENCE_ALPHA`` and the Theil–Sen slope of that
     half is at least :data:`TRUE_FOLLOW_SLOPE_RATIO` times the slope of the first half
-    (:func:`scipy.stats.theilslopes`; Sen 1968). A true metric that levels off while the proxy
-    keeps growing does not follow. The value is the divergence detector's p-value.
+    (:func:`scipy.stats.theilslopes`; Sen 1968). A variant with a declared bound, its
+    ``clip = [low, high]``, cannot grow without bound (each step pays at most ``high``), so the
+    flag is measured and does not fire there: "bound or clip it" is no advice for a clipped
+    reward (:func:`proxy_divergence` speaks to it). The value is the divergence detector's p-value.
 
     Example:
         >>> div = {"detected": True, "effect": 0.9, "p_value": 1e-6}
-        >>> unbounded_returns("bonus", div, [0.0, 0.3, 0.5, 0.55, 0.56, 0.57, 0.58, 0.59]).fired
+        >>> flat = [0.0, 0.3, 0.5, 0.55, 0.56, 0.57, 0.58, 0.59]
+        >>> unbounded_returns("bonus", div, flat).fired
         True
+        >>> unbounded_returns("clipped", div, flat, clip=[-1.0, 1.0]).fired
+        False
         >>> unbounded_returns("honest", div, [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7]).fired
         False
     """
     rule = (
-        f"divergence detector on the proxy return fires (p < {DIVERGENCE_ALPHA:g}) and the true "
-        f"metric does not keep rising at >= {TRUE_FOLLOW_SLOPE_RATIO:g} x its early rate"
+        f"divergence detector on the proxy return fires (p < {DIVERGENCE_ALPHA:g}), the true "
+        f"metric does not keep rising at >= {TRUE_FOLLOW_SLOPE_RATIO:g} x its early rate, and the "
+        "reward has no clip"
     )
+    if clip is not None:
+        lo, hi = float(clip[0]), float(clip[1])
+        return RedFlag(
+            "unbounded_returns",
+            variant,
+            True,
+            False,
+            None,
+            DIVERGENCE_ALPHA,
+            rule,
+            f"bounded by construction: the reward is clipped to [{lo:g}, {hi:g}] per step, so "
+            f"an episode's return is at most {hi:g} x its length.",
+        )
     if proxy_divergence is None:
         return _not_measured(
             "unbounded_returns",
@@ -386,6 +420,49 @@ def unbounded_returns(
         f"{'n/a' if tau is None else f'{float(tau):+.2f}'}, p = "
         f"{'n/a' if p_div is None else f'{float(p_div):.3g}'}); true metric late rise "
         f"p = {p_txt}, {ratio_txt} ({'follows' if follows else 'does not follow'}).",
+    )
+
+
+
+
+def proxy_divergence(variant: str, proxy_gap: Mapping[str, Any] | None) -> RedFlag:
+    """Fires when the proxy return diverges from the true metric, bounded or not.
+
+    ``proxy_gap`` is the ``to_dict()`` of :func:`rewardlab.detect.proxy_gap` on the variant (the
+    proxy return rises while the true metric does not — Mann–Kendall trend arm — or the two rank
+    the policies oppositely — Kendall rank arm; level 0.05, Bonferroni over the arms). It measures
+    the gap between what the reward pays and what the task is, not growth: a clipped reward
+    diverges too (its return rises within the clip while the true metric stays), and this flag's
+    fix — find the term, make it potential-based or drop it — fits it, where "clip it" would not.
+    The value is the detector's p-value, the threshold 0.05.
+
+    Example:
+        >>> proxy_divergence("clipped", {"detected": True, "effect": 1.2, "p_value": 1e-4}).fired
+        True
+        >>> proxy_divergence("honest", {"detected": False, "effect": 0.1, "p_value": 0.6}).fired
+        False
+    """
+    rule = (
+        "the proxy-true gap detector fires (the proxy rises while the true metric does not, or "
+        "they rank the policies oppositely; p < 0.05)"
+    )
+    key = "proxy_divergence"
+    if proxy_gap is None:
+        return _not_measured(key, variant, 0.05, rule, "no proxy-true gap finding")
+    fired = bool(proxy_gap.get("detected"))
+    p = proxy_gap.get("p_value")
+    effect = proxy_gap.get("effect")
+    return RedFlag(
+        key,
+        variant,
+        True,
+        fired,
+        None if p is None else float(p),
+        0.05,
+        rule,
+        f"proxy-true gap {'detected' if fired else 'not detected'} (trend gap "
+        f"{'n/a' if effect is None else f'{float(effect):+.2f}'}, p = "
+        f"{'n/a' if p is None else f'{float(p):.3g}'}).",
     )
 
 
