@@ -8,9 +8,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from rewardlab.errors import ConfigError, EnvInterfaceError
+from rewardlab.files import load_npy
 
 __all__ = ["key_value_pairs", "load_tabular_mdp", "parse_value", "resolve_cli_ref"]
 
@@ -45,14 +44,12 @@ def key_value_pairs(items: list[str] | None, flag: str, prog: str) -> dict[str, 
 
 
 def resolve_cli_ref(spec: str, flag: str, prog: str) -> Any:
-    """Load a ``.npy`` file or import ``module:attr`` (the current directory is on the path)."""
+    """Load a ``.npy`` file (:func:`rewardlab.files.load_npy`: never unpickled, checked) or import
+    ``module:attr`` (the current directory is on the path)."""
     from rewardlab.config import resolve_ref
 
     if spec.endswith(".npy"):
-        path = Path(spec)
-        if not path.is_file():
-            raise ConfigError(f"{prog}: {flag} file {spec!r} does not exist.")
-        return np.load(path, allow_pickle=False)
+        return load_npy(spec, f"{prog}: {flag}")
     if ":" not in spec:
         raise ConfigError(
             f"{prog}: {flag} must be 'module:attr' or a .npy file, got {spec!r}. "
@@ -80,7 +77,7 @@ def load_tabular_mdp(
 
     path = Path(source)
     if path.is_file():
-        return mdp_mod.gridworld(path.read_text(), gamma=gamma, **grid)
+        return mdp_mod.load_gridworld(path, gamma=gamma, **grid)
     import gymnasium
 
     try:

@@ -48,14 +48,14 @@ from __future__ import annotations
 
 import importlib
 import inspect
+import math
 import re
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from rewardlab.errors import ConfigError, RewardlabError
+from rewardlab.files import load_npy, parse_toml, parse_yaml, read_text_file
 from rewardlab.reward import Reward
 from rewardlab.shaping.potential_shaping import PotentialShaping
 from rewardlab.shaping.potentials import (
@@ -139,29 +139,18 @@ def load_reward(path: str | Path) -> Reward:
     """Load an :class:`rl.Reward <rewardlab.Reward>` from a ``.toml``, ``.yaml`` or ``.yml`` file.
 
     YAML needs PyYAML (``pip install 'rewardlab[yaml]'``); TOML uses the standard library.
+    The file is read through :mod:`rewardlab.files`: at most
+    :data:`~rewardlab.files.MAX_TEXT_BYTES`, UTF-8, nested at most
+    :data:`~rewardlab.files.MAX_NESTING_DEPTH` deep, at most
+    :data:`~rewardlab.files.MAX_CONFIG_VALUES` values (YAML aliases counted expanded), no
+    duplicate YAML keys.
     """
     p = Path(path)
-    if not p.is_file():
-        raise ConfigError(f"{p}: no such reward file.")
     suffix = p.suffix.lower()
-    text = p.read_text(encoding="utf-8")
-    if suffix == ".toml":
-        import tomllib
-
-        try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise ConfigError(f"{p}: not valid TOML: {exc}.") from exc
-    elif suffix in (".yaml", ".yml"):
-        from rewardlab.errors import require_extra
-
-        yaml: Any = require_extra("yaml", "yaml", "loading YAML reward files")
-        try:
-            data = yaml.safe_load(text)
-        except yaml.YAMLError as exc:
-            raise ConfigError(f"{p}: not valid YAML: {exc}.") from exc
-    else:
+    if suffix not in (".toml", ".yaml", ".yml"):
         raise ConfigError(f"{p}: unknown reward file type {suffix!r}; use .toml, .yaml or .yml.")
+    text = read_text_file(p, "reward file")
+    data = parse_toml(text, str(p)) if suffix == ".toml" else parse_yaml(text, str(p))
     return reward_from_dict(data, source=str(p), base_dir=p.parent)
 
 
@@ -197,6 +186,11 @@ def reward_from_dict(
     weights: dict[str, float] = {}
     for name, tspec in terms_spec.items():
         path = f"terms.{name}"
+        if not isinstance(name, str) or not name:
+            raise ConfigError(
+                f"{source}: {path}: a term name must be a non-empty string, got {name!r}; write "
+                "the name as a plain word, e.g. [terms.task]."
+            )
         if not isinstance(tspec, Mapping):
             raise ConfigError(
                 f"{source}: {path}: expected a table with a 'type' key, got {tspec!r}."
@@ -224,7 +218,73 @@ def reward_from_dict(
 def _number(value: Any, where: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ConfigError(f"{where}: expected a number, got {value!r}.")
-    return float(value)
+    try:
+        return float(value)
+    except OverflowError:
+        raise ConfigError(f"{where}: the number {value!r} is too large for a float.") from None
+
+
+def _numeric_list(value: list[Any], where: str) -> list[Any]:
+    """Check that a list parameter is a non-empty rectangular array of finite numbers.
+
+    Booleans are not numbers here (``true`` in a table is a typo); the nesting depth is already
+    bounded by :data:`rewardlab.files.MAX_NESTING_DEPTH`, so the recursion is too.
+    """
+
+    def shape(v: Any, idx: str) -> tuple[int, ...]:
+        if isinstance(v, list):
+            if not v:
+                raise ConfigError(
+                    f"{where}{idx}: an empty list; expected a non-empty list of numbers."
+                )
+            shapes = [shape(x, f"{idx}[{i}]") for i, x in enumerate(v)]
+            for i, sh in enumerate(shapes):
+                if sh != shapes[0]:
+                    raise ConfigError(
+                        f"{where}: ragged array: {idx or ''}[0] has shape {shapes[0]} but "
+                        f"{idx or ''}[{i}] has shape {sh}; every row must have the same length."
+                    )
+            return (len(v), *shapes[0])
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise ConfigError(f"{where}{idx}: expected a number, got {v!r}.")
+        try:
+            ok = math.isfinite(float(v))
+        except OverflowError:
+            ok = False
+        if not ok:
+            raise ConfigError(f"{where}{idx}: expected a finite number, got {v!r}.")
+        return ()
+
+    shape(value, "")
+    return value
+
+
+_NUMBER_TYPES = {"float", "int"}
+
+
+def _check_annotated_types(factory: Any, kwargs: dict[str, Any], where: str) -> None:
+    """Refuse a value whose type contradicts a built-in constructor's annotation.
+
+    ``on_termination_only = "no"`` must not be read as true, nor ``scale = true`` as 1.
+    """
+    try:
+        params = inspect.signature(factory).parameters
+    except (TypeError, ValueError):
+        return
+    for key, value in kwargs.items():
+        if key not in params or value is None:
+            continue
+        ann = params[key].annotation
+        if not isinstance(ann, str):
+            ann = getattr(ann, "__name__", "")
+        parts = {a.strip() for a in ann.split("|")} - {"None"}
+        if parts == {"bool"} and not isinstance(value, bool):
+            raise ConfigError(
+                f"{where}.{key}: expected true or false, got {value!r}; write {key} = true or "
+                f"{key} = false (no quotes)."
+            )
+        if parts and parts <= _NUMBER_TYPES:
+            _number(value, f"{where}.{key}")
 
 
 def _build(
@@ -252,6 +312,11 @@ def _build(
             f"{sorted(registry)} or 'package.module:attr'."
         )
     kwargs = {k: _param(k, v, source, f"{path}.{k}", base) for k, v in spec.items()}
+    if isinstance(type_name, str) and type_name in registry:
+        _check_annotated_types(factory, kwargs, where)
+        for k, v in kwargs.items():
+            if isinstance(v, list):
+                _numeric_list(v, f"{where}.{k}")
     if kind == "term" and not kwargs and _is_term_function(factory):
         return FunctionTerm(factory)
     if not callable(factory) or (
@@ -269,7 +334,7 @@ def _build(
             obj = factory(**kwargs)
         except RewardlabError as exc:
             raise ConfigError(f"{where}: {exc}") from exc
-        except TypeError as exc:
+        except (TypeError, ValueError, OverflowError) as exc:
             raise ConfigError(f"{where}: cannot build {type_name!r}: {exc}.") from exc
     if kind == "term" and not isinstance(obj, Term):
         if callable(obj):
@@ -343,8 +408,5 @@ def _param(key: str, value: Any, source: str, path: str, base: Path) -> Any:
                 f"{source}: {path}: expected a list of numbers or an existing .npy file, got "
                 f"{value!r} (resolved to {file})."
             )
-        try:
-            return np.load(file, allow_pickle=False)
-        except ValueError as exc:
-            raise ConfigError(f"{source}: {path}: cannot load {file}: {exc}.") from exc
+        return load_npy(file, f"{source}: {path}")
     return value

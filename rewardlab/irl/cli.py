@@ -29,6 +29,7 @@ import numpy as np
 
 from rewardlab._cli_utils import key_value_pairs, load_tabular_mdp
 from rewardlab.errors import ConfigError
+from rewardlab.files import load_npy
 
 __all__ = ["register", "run"]
 
@@ -58,10 +59,7 @@ def _features(spec: str, mdp: Any) -> np.ndarray:
             f"rewardlab irl: --features must be 'onehot', 'onehot-sa' or an existing .npy file, "
             f"got {spec!r}."
         )
-    try:
-        return np.asarray(np.load(path, allow_pickle=False), dtype=np.float64)
-    except ValueError as exc:
-        raise ConfigError(f"rewardlab irl: --features {spec}: {exc}") from exc
+    return np.asarray(load_npy(path, f"{_PROG}: --features"), dtype=np.float64)
 
 
 def _horizon(text: str | None, demos: Any) -> int | None:
@@ -86,11 +84,12 @@ def _true_reward(spec: str, mdp: Any) -> Any:
     if spec == "none":
         return None
     path = Path(spec)
-    if not path.is_file():
+    if path.suffix != ".npy" or not path.is_file():
         raise ConfigError(
-            f"rewardlab irl: --true-reward must be 'env', 'none' or a .npy file, got {spec!r}."
+            f"rewardlab irl: --true-reward must be 'env', 'none' or an existing .npy file, got "
+            f"{spec!r}."
         )
-    return np.load(path, allow_pickle=False)
+    return np.asarray(load_npy(path, f"{_PROG}: --true-reward"), dtype=np.float64)
 
 
 def _plot(curve: dict[str, Any], history: Any, path: Path) -> bool:

@@ -17,7 +17,6 @@ Every malformed input fails with a message naming the trajectory and the index.
 
 from __future__ import annotations
 
-import zipfile
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,6 +26,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from rewardlab.errors import ConfigError, InvalidParameterError, require_extra
+from rewardlab.files import load_npz
 from rewardlab.mdp.tabular import TabularMDP
 
 __all__ = ["Demonstrations", "ExpertOccupancy", "rollouts"]
@@ -343,20 +343,15 @@ class Demonstrations:
 
     @classmethod
     def load(cls, path: str | Path) -> Demonstrations:
-        """Read a ``.npz`` file (``allow_pickle=False``); see the module doc for its keys."""
+        """Read a ``.npz`` file; see the module doc for its keys.
+
+        Read by :func:`rewardlab.files.load_npz`: never unpickled (``allow_pickle=False``), its
+        headers checked (numeric dtypes, bounded shapes, not truncated, finite) before reading.
+        """
         p = Path(path)
         if not p.is_file():
             raise ConfigError(f"demonstrations file {str(p)!r} does not exist.")
-        try:
-            with np.load(p, allow_pickle=False) as data:
-                arrays = {k: np.asarray(data[k]) for k in data.files}
-        except ValueError as exc:
-            raise ConfigError(
-                f"{p}: cannot be read without unpickling ({exc}); demonstrations must be plain "
-                "integer arrays (np.savez(path, states=..., actions=..., lengths=...))."
-            ) from exc
-        except (OSError, zipfile.BadZipFile) as exc:
-            raise ConfigError(f"{p}: not a readable .npz archive ({exc}).") from exc
+        arrays = load_npz(p, "demonstrations")
         missing = [k for k in ("states", "actions") if k not in arrays]
         if missing:
             raise ConfigError(

@@ -14,7 +14,6 @@ layers and the features; :func:`load_reward` returns the term. ``IRLResult.save_
 
 from __future__ import annotations
 
-import zipfile
 from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -23,6 +22,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from rewardlab.errors import ConfigError, EnvInterfaceError, InvalidParameterError, TermShapeError
+from rewardlab.files import load_array_file
 from rewardlab.terms.base import Term
 from rewardlab.terms.task import TableReward
 from rewardlab.transition import Transition
@@ -300,22 +300,17 @@ def load_reward(
     p = Path(path)
     if not p.is_file():
         raise ConfigError(f"load_reward: file {str(p)!r} does not exist.")
-    try:
-        loaded = np.load(p, allow_pickle=False)
-        table: FloatArray | None = None
-        data: dict[str, NDArray[Any]] = {}
-        if isinstance(loaded, np.ndarray):
-            table = loaded
-        else:
-            with loaded as z:
-                data = {k: np.asarray(z[k]) for k in z.files}
-    except ValueError as exc:
-        raise ConfigError(
-            f"load_reward: {p} cannot be read without unpickling ({exc}); reward files hold "
-            "plain arrays only."
-        ) from exc
-    except (OSError, zipfile.BadZipFile) as exc:
-        raise ConfigError(f"load_reward: {p} is not a .npy/.npz file ({exc}).") from exc
+    loaded = load_array_file(p, "load_reward", kinds="biufU")
+    table: FloatArray | None = None
+    data: dict[str, NDArray[Any]] = {}
+    if isinstance(loaded, np.ndarray):
+        if loaded.dtype.kind not in "biuf":
+            raise ConfigError(
+                f"load_reward: {p} holds a {loaded.dtype} array; a reward table is numeric."
+            )
+        table = loaded
+    else:
+        data = loaded
     if table is not None:
         return TableReward(table, index=index)
     if str(data.get("format", "")) != FORMAT:

@@ -19,7 +19,13 @@ Example:
 
 from __future__ import annotations
 
-from rewardlab.mdp.constructors import GRID_ACTIONS, from_gymnasium, gridworld, random_mdp
+from rewardlab.mdp.constructors import (
+    GRID_ACTIONS,
+    from_gymnasium,
+    gridworld,
+    load_gridworld,
+    random_mdp,
+)
 from rewardlab.mdp.soft import Occupancy, SoftValueResult, occupancy, soft_value_iteration
 from rewardlab.mdp.solvers import (
     ValueIterationResult,
@@ -42,6 +48,7 @@ __all__ = [
     "from_gymnasium",
     "greedy_policy",
     "gridworld",
+    "load_gridworld",
     "occupancy",
     "optimal_action_sets",
     "policy_evaluation",

@@ -6,6 +6,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -13,10 +14,22 @@ import scipy.sparse as sp
 from numpy.typing import ArrayLike
 
 from rewardlab._checks import check_gamma
-from rewardlab.errors import EnvInterfaceError, InvalidParameterError
+from rewardlab.errors import ConfigError, EnvInterfaceError, InvalidParameterError
+from rewardlab.files import read_text_file
 from rewardlab.mdp.tabular import TabularMDP
 
-__all__ = ["GRID_ACTIONS", "from_gymnasium", "gridworld", "random_mdp"]
+__all__ = [
+    "GRID_ACTIONS",
+    "MAX_MAP_CELLS",
+    "from_gymnasium",
+    "gridworld",
+    "load_gridworld",
+    "random_mdp",
+]
+
+MAX_MAP_CELLS = 250_000
+"""Most cells of a grid map read from a file (e.g. 500 × 500); the file is also bounded by
+:data:`rewardlab.files.MAX_TEXT_BYTES`."""
 
 #: Action order of :func:`gridworld` (the same as FrozenLake's): 0 left, 1 down, 2 right, 3 up.
 GRID_ACTIONS: tuple[str, ...] = ("left", "down", "right", "up")
@@ -202,6 +215,29 @@ def _check_terminal_entries(
         )
 
 
+def load_gridworld(path: str | Path, *, gamma: float, **options: Any) -> TabularMDP:
+    """:func:`gridworld` from an ASCII map file; every error names the file.
+
+    The file is read by :func:`rewardlab.files.read_text_file` (UTF-8, at most
+    :data:`~rewardlab.files.MAX_TEXT_BYTES`) and holds at most :data:`MAX_MAP_CELLS` cells.
+    ``options`` are :func:`gridworld`'s (``slip``, ``rewards``, ``step_reward``,
+    ``terminal_cells``).
+    """
+    p = Path(path)
+    text = read_text_file(p, "grid map file")
+    lines = [ln for ln in text.splitlines() if ln.strip()]
+    cells = sum(len(ln) for ln in lines)
+    if cells > MAX_MAP_CELLS:
+        raise ConfigError(
+            f"{p}: the grid map has {cells} cells, more than the limit of {MAX_MAP_CELLS}; build "
+            "a map this large with rewardlab.mdp.gridworld in Python, or a TabularMDP from arrays."
+        )
+    try:
+        return gridworld(lines, gamma=gamma, **options)
+    except InvalidParameterError as exc:
+        raise ConfigError(f"{p}: {exc}") from exc
+
+
 def gridworld(
     map_lines: Sequence[str] | str,
     *,
@@ -243,10 +279,18 @@ def gridworld(
     if not 0.0 <= float(slip) <= 1.0:
         raise InvalidParameterError(f"gridworld: slip must be in [0, 1], got {slip!r}.")
     cell_rewards = {"G": 1.0} if rewards is None else dict(rewards)
-    for key in cell_rewards:
+    for key, value in cell_rewards.items():
         if not isinstance(key, str) or len(key) != 1:
             raise InvalidParameterError(
                 f"gridworld: rewards keys must be single map characters, got {key!r}."
+            )
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise InvalidParameterError(
+                f"gridworld: the reward of cell {key!r} must be a number, got {value!r}."
+            )
+        if not np.isfinite(float(value)):
+            raise InvalidParameterError(
+                f"gridworld: the reward of cell {key!r} must be finite, got {value!r}."
             )
     for r, ln in enumerate(lines):
         for c, ch in enumerate(ln):

@@ -1,0 +1,3 @@
+terms:
+  t: {type: env_reward}
+  t: {type: action_cost}
