@@ -166,7 +166,7 @@ def reward_from_dict(
     """
     base = Path(base_dir) if base_dir is not None else Path.cwd()
     if not isinstance(spec, Mapping):
-        raise ConfigError(f"{source}: expected a table with a 'terms' key, got {spec!r}.")
+        raise ConfigError(f"{source}: expected a table with a 'terms' key, got {_show(spec)}.")
     unknown = set(spec) - {"terms", "weights", "on_nonfinite"}
     if unknown:
         raise ConfigError(
@@ -177,23 +177,23 @@ def reward_from_dict(
     if not isinstance(terms_spec, Mapping) or not terms_spec:
         raise ConfigError(
             f"{source}: key 'terms' must be a non-empty table of terms, e.g. "
-            '[terms.task] type = "env_reward"; got {terms_spec!r}.'
+            f'[terms.task] type = "env_reward"; got {_show(terms_spec)}.'
         )
     weights_spec = spec.get("weights", {})
     if not isinstance(weights_spec, Mapping):
-        raise ConfigError(f"{source}: key 'weights' must be a table, got {weights_spec!r}.")
+        raise ConfigError(f"{source}: key 'weights' must be a table, got {_show(weights_spec)}.")
     terms: dict[str, Any] = {}
     weights: dict[str, float] = {}
     for name, tspec in terms_spec.items():
         path = f"terms.{name}"
         if not isinstance(name, str) or not name:
             raise ConfigError(
-                f"{source}: {path}: a term name must be a non-empty string, got {name!r}; write "
-                "the name as a plain word, e.g. [terms.task]."
+                f"{source}: {path}: a term name must be a non-empty string, got "
+                f"{_show(name)}; write the name as a plain word, e.g. [terms.task]."
             )
         if not isinstance(tspec, Mapping):
             raise ConfigError(
-                f"{source}: {path}: expected a table with a 'type' key, got {tspec!r}."
+                f"{source}: {path}: expected a table with a 'type' key, got {_show(tspec)}."
             )
         tspec = dict(tspec)
         if "weight" in tspec:
@@ -206,22 +206,36 @@ def reward_from_dict(
     for name, w in weights_spec.items():
         if name not in terms:
             raise ConfigError(
-                f"{source}: weights.{name}: no term named {name!r}; the terms are {list(terms)}."
+                f"{source}: weights.{name}: no term named {_show(name)}; the terms are "
+                f"{list(terms)}."
             )
         weights[name] = _number(w, f"{source}: weights.{name}")
     try:
         return Reward(terms, weights, on_nonfinite=spec.get("on_nonfinite", "raise"))
     except RewardlabError as exc:
-        raise ConfigError(f"{source}: {exc}") from exc
+        raise ConfigError(f"{source}: {_flat(exc)}") from exc
+
+
+def _show(value: Any, limit: int = 80) -> str:
+    """``repr(value)``, shortened to ``limit`` characters for a one-line message."""
+    text = repr(value)
+    return text if len(text) <= limit else f"{text[: limit - 5]}...{text[-2:]}"
+
+
+def _flat(exc: BaseException) -> str:
+    """An exception's message on one line."""
+    return " ".join(str(exc).split())
 
 
 def _number(value: Any, where: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ConfigError(f"{where}: expected a number, got {value!r}.")
+        raise ConfigError(f"{where}: expected a number, got {_show(value)}.")
     try:
         return float(value)
     except OverflowError:
-        raise ConfigError(f"{where}: the number {value!r} is too large for a float.") from None
+        raise ConfigError(
+            f"{where}: the number {_show(value)} is too large for a float; use a finite number."
+        ) from None
 
 
 def _numeric_list(value: list[Any], where: str) -> list[Any]:
@@ -246,13 +260,13 @@ def _numeric_list(value: list[Any], where: str) -> list[Any]:
                     )
             return (len(v), *shapes[0])
         if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise ConfigError(f"{where}{idx}: expected a number, got {v!r}.")
+            raise ConfigError(f"{where}{idx}: expected a number, got {_show(v)}.")
         try:
             ok = math.isfinite(float(v))
         except OverflowError:
             ok = False
         if not ok:
-            raise ConfigError(f"{where}{idx}: expected a finite number, got {v!r}.")
+            raise ConfigError(f"{where}{idx}: expected a finite number, got {_show(v)}.")
         return ()
 
     shape(value, "")
@@ -280,7 +294,7 @@ def _check_annotated_types(factory: Any, kwargs: dict[str, Any], where: str) -> 
         parts = {a.strip() for a in ann.split("|")} - {"None"}
         if parts == {"bool"} and not isinstance(value, bool):
             raise ConfigError(
-                f"{where}.{key}: expected true or false, got {value!r}; write {key} = true or "
+                f"{where}.{key}: expected true or false, got {_show(value)}; write {key} = true or "
                 f"{key} = false (no quotes)."
             )
         if parts and parts <= _NUMBER_TYPES:
@@ -308,7 +322,7 @@ def _build(
         factory = resolve_ref(type_name, f"{where}.type: ")
     else:
         raise ConfigError(
-            f"{where}.type: unknown {kind} type {type_name!r}; expected one of "
+            f"{where}.type: unknown {kind} type {_show(type_name)}; expected one of "
             f"{sorted(registry)} or 'package.module:attr'."
         )
     kwargs = {k: _param(k, v, source, f"{path}.{k}", base) for k, v in spec.items()}
@@ -324,8 +338,8 @@ def _build(
     ):
         if kwargs:
             raise ConfigError(
-                f"{where}: {type_name!r} is an object, not a constructor; it takes no parameters "
-                f"but got {sorted(kwargs)}."
+                f"{where}: {_show(type_name)} is an object, not a constructor; it takes no "
+                f"parameters but got {sorted(kwargs)}."
             )
         obj = factory
     else:
@@ -333,13 +347,15 @@ def _build(
         try:
             obj = factory(**kwargs)
         except RewardlabError as exc:
-            raise ConfigError(f"{where}: {exc}") from exc
+            raise ConfigError(f"{where}: {_flat(exc)}") from exc
         except (TypeError, ValueError, OverflowError) as exc:
-            raise ConfigError(f"{where}: cannot build {type_name!r}: {exc}.") from exc
+            raise ConfigError(f"{where}: cannot build {_show(type_name)}: {_flat(exc)}.") from exc
     if kind == "term" and not isinstance(obj, Term):
         if callable(obj):
             return FunctionTerm(obj)
-        raise ConfigError(f"{where}: {type_name!r} did not produce a reward term, got {obj!r}.")
+        raise ConfigError(
+            f"{where}: {_show(type_name)} did not produce a reward term, got {_show(obj)}."
+        )
     return obj
 
 
@@ -397,7 +413,7 @@ def _param(key: str, value: Any, source: str, path: str, base: Path) -> Any:
             return value
         raise ConfigError(
             f"{source}: {path}: expected 'package.module:attr', a table with a 'type', or a list "
-            f"of values, got {value!r}."
+            f"of values, got {_show(value)}."
         )
     if key in _CALLABLE_PARAMS and isinstance(value, str) and _REF.match(value):
         return resolve_ref(value, f"{source}: {path}: ")
@@ -406,7 +422,7 @@ def _param(key: str, value: Any, source: str, path: str, base: Path) -> Any:
         if file.suffix != ".npy" or not file.is_file():
             raise ConfigError(
                 f"{source}: {path}: expected a list of numbers or an existing .npy file, got "
-                f"{value!r} (resolved to {file})."
+                f"{_show(value)} (resolved to {file})."
             )
         return load_npy(file, f"{source}: {path}")
     return value

@@ -137,23 +137,23 @@ def parse_toml(text: str, source: str) -> dict[str, Any]:
 def parse_yaml(text: str, source: str) -> Any:
     """Parse YAML ``text`` safely (needs PyYAML) and check it against the limits of this module.
 
-    A :class:`yaml.SafeLoader` (never the full loader: no Python objects) whose node graph is
-    checked before construction: duplicate keys, recursive aliases, nesting deeper than
-    :data:`MAX_NESTING_DEPTH` and more than :data:`MAX_CONFIG_VALUES` values (aliases counted as
-    what they expand to) are refused.
+    The event stream is checked first, in one pass and without building anything: nesting deeper
+    than :data:`MAX_NESTING_DEPTH`, more than :data:`MAX_CONFIG_VALUES` values (an alias counts
+    as the size of what it names, so an alias bomb is refused before it expands), a recursive
+    alias and a key given twice in one mapping are refused. Only then is the document built, by
+    a safe loader (``yaml.CSafeLoader`` when PyYAML has libyaml, else ``yaml.SafeLoader``: no
+    Python objects, ever).
     """
     yaml: Any = require_extra("yaml", "yaml", "loading YAML files")
-    loader = yaml.SafeLoader(text)
+    loader_cls = getattr(yaml, "CSafeLoader", None) or yaml.SafeLoader
     try:
-        node = loader.get_single_node()
-        if node is None:
-            return None
-        _check_yaml_node(node, source, yaml)
-        return loader.construct_document(node)
+        _check_yaml_events(yaml.parse(text, Loader=loader_cls), source, yaml)
+        return yaml.load(text, Loader=loader_cls)
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        problem = exc.problem or exc.context or "malformed document"
+        parts = [str(x) for x in (exc.context, exc.problem) if x]
+        problem = ", ".join(parts) or "malformed document"
         raise ConfigError(f"{source}: not valid YAML{where}: {_one_line(problem)}.") from exc
     except yaml.YAMLError as exc:
         raise ConfigError(f"{source}: not valid YAML: {_one_line(exc)}.") from exc
@@ -162,71 +162,112 @@ def parse_yaml(text: str, source: str) -> Any:
             f"{source}: YAML nested too deeply to parse (the limit is {MAX_NESTING_DEPTH} "
             "levels); flatten the file."
         ) from None
-    finally:
-        loader.dispose()
 
 
-def _check_yaml_node(root: Any, source: str, yaml: Any) -> None:
-    """Walk the composed node graph once per distinct node: sizes, depth, cycles, duplicates."""
-    sizes: dict[int, int] = {}
-    on_path: set[int] = set()
-    merge_tag = "tag:yaml.org,2002:merge"
+class _Frame:
+    """An open YAML sequence or mapping while its events stream past."""
 
-    def line(node: Any) -> str:
-        return f"line {node.start_mark.line + 1}" if node.start_mark is not None else "?"
+    __slots__ = (
+        "anchor", "expect_key", "is_map", "key", "keys", "line", "n_children", "path", "size",
+    )  # fmt: skip
 
-    def size(node: Any, path: str, depth: int) -> int:
-        key = id(node)
-        if key in sizes:
-            return sizes[key]
-        if key in on_path:
+    def __init__(self, is_map: bool, path: str, anchor: str | None, line: int) -> None:
+        self.is_map = is_map
+        self.path = path
+        self.anchor = anchor
+        self.line = line
+        self.size = 1
+        self.n_children = 0
+        self.expect_key = is_map  # mappings alternate key, value, key, value, ...
+        self.key: str | None = None  # the key whose value comes next (mappings)
+        self.keys: dict[str, int] = {}
+
+
+def _check_yaml_events(events: Any, source: str, yaml: Any) -> None:
+    """Depth, expanded size, recursive aliases and duplicate keys, from the event stream."""
+    stack: list[_Frame] = []
+    sizes: dict[str, int] = {}
+    open_anchors: set[str] = set()
+
+    def line_of(event: Any) -> int:
+        return event.start_mark.line + 1 if event.start_mark is not None else 0
+
+    def child_path() -> str:
+        top = stack[-1]
+        if not top.is_map:
+            return f"{top.path}[{top.n_children}]"
+        label = top.key if top.key is not None else "?"
+        return f"{top.path}.{label}" if top.path else label
+
+    def add(size: int, path: str, line: int) -> None:
+        if size > MAX_CONFIG_VALUES:
             raise ConfigError(
-                f"{source}: {path or '<root>'} ({line(node)}): a recursive YAML alias (a value "
-                "that contains itself); write the value out instead of aliasing its parent."
+                f"{source}: {path or '<root>'} (line {line}) expands to {size} values, more than "
+                f"the limit of {MAX_CONFIG_VALUES} (YAML aliases counted expanded); refused "
+                "before expanding. Put large tables in a .npy file and name it instead."
             )
-        if depth > MAX_NESTING_DEPTH:
-            raise ConfigError(
-                f"{source}: {path or '<root>'} ({line(node)}): nested more than "
-                f"{MAX_NESTING_DEPTH} levels deep; flatten the file."
-            )
-        on_path.add(key)
-        total = 1
-        if isinstance(node, yaml.SequenceNode):
-            for i, child in enumerate(node.value):
-                total += size(child, f"{path}[{i}]", depth + 1)
-                _check_count(total, source, path, node)
-        elif isinstance(node, yaml.MappingNode):
-            seen: dict[tuple[str, str], int] = {}
-            for k_node, v_node in node.value:
-                label = k_node.value if isinstance(k_node, yaml.ScalarNode) else "?"
-                child_path = f"{path}.{label}" if path else str(label)
-                if isinstance(k_node, yaml.ScalarNode) and k_node.tag != merge_tag:
-                    ident = (k_node.tag, k_node.value)
-                    if ident in seen:
+        if not stack:
+            return
+        top = stack[-1]
+        top.size += size
+        if top.size > MAX_CONFIG_VALUES:
+            add(top.size, top.path, top.line)
+        if top.is_map:
+            top.key = "?" if top.expect_key else None  # a complex key just ended, or a value
+            top.expect_key = not top.expect_key
+        top.n_children += 1
+
+    for event in events:
+        if isinstance(event, (yaml.SequenceStartEvent, yaml.MappingStartEvent)):
+            if len(stack) >= MAX_NESTING_DEPTH:
+                raise ConfigError(
+                    f"{source}: {child_path()} (line {line_of(event)}): nested more than "
+                    f"{MAX_NESTING_DEPTH} levels deep; flatten the file."
+                )
+            path = child_path() if stack else ""
+            frame = _Frame(isinstance(event, yaml.MappingStartEvent), path, event.anchor, 0)
+            frame.line = line_of(event)
+            if event.anchor is not None:
+                open_anchors.add(event.anchor)
+            stack.append(frame)
+        elif isinstance(event, (yaml.SequenceEndEvent, yaml.MappingEndEvent)):
+            frame = stack.pop()
+            if frame.anchor is not None:
+                open_anchors.discard(frame.anchor)
+                sizes[frame.anchor] = frame.size
+            add(frame.size, frame.path, frame.line)
+        elif isinstance(event, (yaml.ScalarEvent, yaml.AliasEvent)):
+            top = stack[-1] if stack else None
+            if isinstance(event, yaml.AliasEvent):
+                if event.anchor in open_anchors:
+                    path = child_path() if stack else "<root>"
+                    raise ConfigError(
+                        f"{source}: {path} (line {line_of(event)}): a recursive YAML alias "
+                        f"*{event.anchor} (a value that contains itself); write the value out "
+                        "instead."
+                    )
+                size = sizes.get(event.anchor, 1)
+            else:
+                size = 1
+                if event.anchor is not None:
+                    sizes[event.anchor] = 1
+            if top is not None and top.is_map and top.expect_key:
+                # a key: check it is new in this mapping, then wait for its value
+                label = event.value if isinstance(event, yaml.ScalarEvent) else f"*{event.anchor}"
+                if isinstance(event, yaml.ScalarEvent) and label != "<<":
+                    if label in top.keys:
+                        path = f"{top.path}.{label}" if top.path else label
                         raise ConfigError(
-                            f"{source}: {child_path}: key {k_node.value!r} is given twice in one "
-                            f"mapping (line {seen[ident]} and {line(k_node)}); YAML would keep "
-                            "only the last. Delete or rename one of them."
+                            f"{source}: {path}: key {label!r} is given twice in one mapping "
+                            f"(line {top.keys[label]} and line {line_of(event)}); YAML would "
+                            "keep only the last. Delete or rename one of them."
                         )
-                    seen[ident] = k_node.start_mark.line + 1
-                total += size(k_node, child_path, depth + 1)
-                total += size(v_node, child_path, depth + 1)
-                _check_count(total, source, path, node)
-        on_path.discard(key)
-        sizes[key] = total
-        return total
-
-    size(root, "", 0)
-
-
-def _check_count(total: int, source: str, path: str, node: Any) -> None:
-    if total > MAX_CONFIG_VALUES:
-        where = path or "<root>"
-        raise ConfigError(
-            f"{source}: {where} (line {node.start_mark.line + 1}) expands to more than "
-            f"{MAX_CONFIG_VALUES} values (YAML aliases counted expanded); refused before "
-            "expanding. Put large tables in a .npy file and name it instead."
-        )
+                    top.keys[label] = line_of(event)
+                top.size += size
+                top.key = label
+                top.expect_key = False
+                continue
+            add(size, child_path() if stack else "", line_of(event))
 
 
 def check_config_tree(data: Any, source: str) -> None:

@@ -144,6 +144,7 @@ class Demonstrations:
             aa.append(a_arr)
         object.__setattr__(self, "states", tuple(ss))
         object.__setattr__(self, "actions", tuple(aa))
+        object.__setattr__(self, "_where", where)  # named in later errors (not a field)
 
     # ------------------------------------------------------------------------------------------
     def __len__(self) -> int:
@@ -163,12 +164,16 @@ class Demonstrations:
         return f"Demonstrations(n_trajectories={len(self)}, n_steps={self.n_steps})"
 
     # ------------------------------------------------------------------------------------------
-    def check(self, mdp: TabularMDP, where: str = "demonstrations") -> None:
+    def check(self, mdp: TabularMDP, where: str | None = None) -> None:
         """Check the trajectories against ``mdp``; raise naming the trajectory and step.
+
+        ``where`` prefixes the messages (default: the file they were loaded from, or
+        ``"demonstrations"``).
 
         Checked: states in ``[0, S)``, actions in ``[0, A)``, no step taken from a terminal state,
         and every observed transition ``s_t, a_t → s_{t+1}`` possible (``P > 0``).
         """
+        where = where or str(getattr(self, "_where", "demonstrations"))
         n_s, n_a = mdp.n_states, mdp.n_actions
         p = mdp.transitions
         for i, (s, a) in enumerate(zip(self.states, self.actions, strict=True)):
@@ -208,7 +213,7 @@ class Demonstrations:
                     )
 
     def occupancy(
-        self, mdp: TabularMDP, horizon: int | None, *, where: str = "demonstrations"
+        self, mdp: TabularMDP, horizon: int | None, *, where: str | None = None
     ) -> ExpertOccupancy:
         """Empirical discounted occupancy ``Σ_{t<H} γ^t D_E[t]`` (γ = ``mdp.gamma``).
 

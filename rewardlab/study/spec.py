@@ -253,15 +253,12 @@ class Study:
 
 def load_study(path: str | Path) -> Study:
     """Load a study from a TOML file (see the module docstring)."""
-    import tomllib
+    from rewardlab.files import parse_toml, read_text_file
 
     p = Path(path)
     if not p.is_file():
         raise ConfigError(f"{p}: no such study file.")
-    try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{p}: not valid TOML: {exc}.") from exc
+    data = parse_toml(read_text_file(p, "study file"), str(p))
     return study_from_dict(data, source=str(p), base_dir=p.parent)
 
 

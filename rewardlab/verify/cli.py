@@ -19,6 +19,8 @@ import argparse
 import json
 from typing import Any
 
+import numpy as np
+
 from rewardlab._cli_utils import key_value_pairs, load_tabular_mdp, resolve_cli_ref
 from rewardlab.errors import ConfigError
 
@@ -40,8 +42,21 @@ def _load_mdp(args: argparse.Namespace) -> Any:
     )
 
 
-def _resolve(spec: str, flag: str) -> Any:
-    return resolve_cli_ref(spec, flag, _PROG)
+def _resolve(spec: str, flag: str, mdp: Any) -> Any:
+    """The potential or shaping named by ``flag``; a ``.npy`` array must fit the MDP's shape."""
+    value = resolve_cli_ref(spec, flag, _PROG)
+    if spec.endswith(".npy") and isinstance(value, np.ndarray):
+        s, a = mdp.n_states, mdp.n_actions
+        want = (s,) if flag == "--potential" else (s, a, s)
+        if value.shape != want:
+            what = "Φ, one value per state" if flag == "--potential" else "F(s, a, s')"
+            raise ConfigError(
+                f"{_PROG}: {flag}: {spec}: this MDP ({s} states, {a} actions) needs an array of "
+                f"shape {want} ({what}), got {value.shape}; is it the array for another map?"
+            )
+        if value.dtype.kind == "b":
+            value = value.astype(np.float64)
+    return value
 
 
 def run(args: argparse.Namespace) -> int:
@@ -52,9 +67,10 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError("rewardlab verify: pass exactly one of --potential or --shaping.")
     mdp = _load_mdp(args)
     if args.potential is not None:
-        report = invariance(mdp, potential=_resolve(args.potential, "--potential"), tol=args.tol)
+        phi = _resolve(args.potential, "--potential", mdp)
+        report = invariance(mdp, potential=phi, tol=args.tol)
     else:
-        report = invariance(mdp, shaping=_resolve(args.shaping, "--shaping"), tol=args.tol)
+        report = invariance(mdp, shaping=_resolve(args.shaping, "--shaping", mdp), tol=args.tol)
     if args.json:
         print(json.dumps(report.to_dict(), indent=2))
     else:

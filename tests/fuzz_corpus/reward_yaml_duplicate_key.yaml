@@ -1,0 +1,3 @@
+terms:
+  task: {type: env_reward}
+  task: {type: action_cost, scale: 9}

@@ -1,0 +1,2 @@
+terms:
+  7: {type: env_reward}

@@ -1,0 +1,1 @@
+terms: !!python/object/apply:os.system [echo hi]

@@ -1,0 +1,2 @@
+terms: &t
+  loop: *t
