@@ -55,7 +55,7 @@ from pathlib import Path
 from typing import Any
 
 from rewardlab.errors import ConfigError, RewardlabError
-from rewardlab.files import load_npy, parse_toml, parse_yaml, read_text_file
+from rewardlab.files import key_path, load_npy, parse_toml, parse_yaml, read_text_file
 from rewardlab.reward import Reward
 from rewardlab.shaping.potential_shaping import PotentialShaping
 from rewardlab.shaping.potentials import (
@@ -185,7 +185,7 @@ def reward_from_dict(
     terms: dict[str, Any] = {}
     weights: dict[str, float] = {}
     for name, tspec in terms_spec.items():
-        path = f"terms.{name}"
+        path = key_path("terms", name)
         if not isinstance(name, str) or not name:
             raise ConfigError(
                 f"{source}: {path}: a term name must be a non-empty string, got "
@@ -199,17 +199,18 @@ def reward_from_dict(
         if "weight" in tspec:
             if name in weights_spec:
                 raise ConfigError(
-                    f"{source}: {path}.weight and weights.{name} are both given; keep one."
+                    f"{source}: {path}.weight and {key_path('weights', name)} are both given; "
+                    "keep one."
                 )
             weights[name] = _number(tspec.pop("weight"), f"{source}: {path}.weight")
         terms[name] = _build(tspec, source, path, base, TERM_TYPES, "term")
     for name, w in weights_spec.items():
         if name not in terms:
             raise ConfigError(
-                f"{source}: weights.{name}: no term named {_show(name)}; the terms are "
-                f"{list(terms)}."
+                f"{source}: {key_path('weights', name)}: no term named {_show(name)}; the terms "
+                f"are {list(terms)}."
             )
-        weights[name] = _number(w, f"{source}: weights.{name}")
+        weights[name] = _number(w, f"{source}: {key_path('weights', name)}")
     try:
         return Reward(terms, weights, on_nonfinite=spec.get("on_nonfinite", "raise"))
     except RewardlabError as exc:
@@ -325,7 +326,7 @@ def _build(
             f"{where}.type: unknown {kind} type {_show(type_name)}; expected one of "
             f"{sorted(registry)} or 'package.module:attr'."
         )
-    kwargs = {k: _param(k, v, source, f"{path}.{k}", base) for k, v in spec.items()}
+    kwargs = {k: _param(k, v, source, key_path(path, k), base) for k, v in spec.items()}
     if isinstance(type_name, str) and type_name in registry:
         _check_annotated_types(factory, kwargs, where)
         for k, v in kwargs.items():

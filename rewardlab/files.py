@@ -35,7 +35,9 @@ Example:
 
 from __future__ import annotations
 
+import json
 import math
+import re
 import zipfile
 import zlib
 from collections.abc import Mapping
@@ -53,6 +55,7 @@ __all__ = [
     "MAX_NPZ_MEMBERS",
     "MAX_TEXT_BYTES",
     "check_config_tree",
+    "key_path",
     "load_array_file",
     "load_npy",
     "load_npz",
@@ -111,6 +114,21 @@ def read_text_file(path: str | Path, what: str, *, max_bytes: int = MAX_TEXT_BYT
             f"{exc.start} (line {line}) cannot be decoded. Save the file as UTF-8."
         ) from None
     return text.removeprefix("\ufeff")
+
+
+_BARE_KEY = re.compile(r"^[A-Za-z0-9_-]+$")
+
+
+def key_path(prefix: str, key: object) -> str:
+    """``prefix.key`` as TOML writes a dotted key: a key that is not bare is quoted and escaped.
+
+    Example:
+        >>> key_path("terms", "task"), key_path("terms", "a b"), key_path("", "x\x1e")
+        ('terms.task', 'terms."a b"', '"x\\u001e"')
+    """
+    text = str(key)
+    label = text if _BARE_KEY.match(text) else json.dumps(text)
+    return f"{prefix}.{label}" if prefix else label
 
 
 def _one_line(text: object) -> str:
@@ -197,7 +215,7 @@ def _check_yaml_events(events: Any, source: str, yaml: Any) -> None:
         if not top.is_map:
             return f"{top.path}[{top.n_children}]"
         label = top.key if top.key is not None else "?"
-        return f"{top.path}.{label}" if top.path else label
+        return key_path(top.path, label)
 
     def add(size: int, path: str, line: int) -> None:
         if size > MAX_CONFIG_VALUES:
@@ -256,7 +274,7 @@ def _check_yaml_events(events: Any, source: str, yaml: Any) -> None:
                 label = event.value if isinstance(event, yaml.ScalarEvent) else f"*{event.anchor}"
                 if isinstance(event, yaml.ScalarEvent) and label != "<<":
                     if label in top.keys:
-                        path = f"{top.path}.{label}" if top.path else label
+                        path = key_path(top.path, label)
                         raise ConfigError(
                             f"{source}: {path}: key {label!r} is given twice in one mapping "
                             f"(line {top.keys[label]} and line {line_of(event)}); YAML would "
@@ -298,7 +316,7 @@ def check_config_tree(data: Any, source: str) -> None:
         seen.add(id(value))
         if isinstance(value, Mapping):
             for k, v in value.items():
-                stack.append((v, f"{path}.{k}" if path else str(k), depth + 1))
+                stack.append((v, key_path(path, k), depth + 1))
         else:
             for i, v in enumerate(value):
                 stack.append((v, f"{path}[{i}]", depth + 1))
@@ -365,9 +383,12 @@ def _read_header(fp: IO[bytes], where: str) -> tuple[tuple[int, ...], bool, np.d
                 f"{where}: .npy format version {version} is not supported (only 1.0 and 2.0, "
                 f"which np.save writes for numeric arrays). {_NPY_FIX}."
             )
-    except (ValueError, EOFError, OSError) as exc:
+    except ConfigError:
+        raise
+    except Exception as exc:  # numpy parses the header with ast/tokenize: many error types
         raise ConfigError(
-            f"{where}: the .npy header is corrupt or truncated ({_one_line(exc)}). {_NPY_FIX}."
+            f"{where}: the .npy header is corrupt or truncated ({type(exc).__name__}: "
+            f"{_one_line(exc)[:120]}). {_NPY_FIX}."
         ) from exc
     return tuple(int(d) for d in shape), bool(fortran), np.dtype(dtype)
 
