@@ -124,7 +124,7 @@ def key_path(prefix: str, key: object) -> str:
 
     Example:
         >>> key_path("terms", "task"), key_path("terms", "a b"), key_path("", "x\x1e")
-        ('terms.task', 'terms."a b"', '"x\\u001e"')
+        ('terms.task', 'terms."a b"', '"x\\\\u001e"')
     """
     text = str(key)
     label = text if _BARE_KEY.match(text) else json.dumps(text)

@@ -309,3 +309,12 @@ def test_the_real_command_prints_one_line_and_exits_2(tmp_path: Path) -> None:
     assert "Traceback" not in proc.stderr
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "reward_deep_nested_array.toml: arrays or tables nested" in lines[0]
+
+
+def test_irl_out_that_is_a_file_is_refused_before_training(tmp_path: Path) -> None:
+    (tmp_path / "taken").write_text("")
+    code, _, err = run_cli(
+        ["irl", "--env", str(CORPUS / "map_valid_chain.txt"),
+         "--demos", str(CORPUS / "demos_valid.npz"), "--out", str(tmp_path / "taken")]
+    )  # fmt: skip
+    assert code == 2 and "taken: exists and is not a directory" in err

@@ -92,6 +92,24 @@ def _true_reward(spec: str, mdp: Any) -> Any:
     return np.asarray(load_npy(path, f"{_PROG}: --true-reward"), dtype=np.float64)
 
 
+def _out_dir(text: str) -> Path:
+    """Create ``--out`` before any work, or say why it cannot be written."""
+    out = Path(text)
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"{_PROG}: --out {text}: exists and is not a directory; pick a new path.")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".rewardlab-write-test"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:
+        raise ConfigError(
+            f"{_PROG}: --out {text}: cannot write there ({exc.strerror or exc}); pick a "
+            "writable directory."
+        ) from None
+    return out
+
+
 def _plot(curve: dict[str, Any], history: Any, path: Path) -> bool:
     try:
         import matplotlib
@@ -120,6 +138,7 @@ def run(args: argparse.Namespace) -> int:
     from rewardlab.irl.demos import Demonstrations
     from rewardlab.irl.maxent import maxent
 
+    out = _out_dir(args.out)
     mdp = _load_mdp(args)
     demos = Demonstrations.load(args.demos)
     horizon = _horizon(args.horizon, demos)
@@ -139,8 +158,6 @@ def run(args: argparse.Namespace) -> int:
     )
     true_r = _true_reward(args.true_reward, mdp)
     ev = res.evaluate(true_r) if true_r is not None else None
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     files = {
         "reward": str(res.save(out / "reward.npz")),
         "table": str(res.save_table(out / "reward_table.npy")),
