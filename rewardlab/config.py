@@ -331,7 +331,7 @@ def _build(
         _check_annotated_types(factory, kwargs, where)
         for k, v in kwargs.items():
             if isinstance(v, list):
-                _numeric_list(v, f"{where}.{k}")
+                _numeric_list(v, key_path(where, k))
     if kind == "term" and not kwargs and _is_term_function(factory):
         return FunctionTerm(factory)
     if not callable(factory) or (

@@ -378,7 +378,7 @@ def _variant(name: Any, value: Any, source: str, path: str, base_dir: str | None
     if clip is not None:
         from rewardlab._checks import check_bounds
 
-        clip = _wrap(lambda: check_bounds(tuple(clip), f"{path}.clip"), source, f"{path}.clip")
+        clip = _wrap(lambda: check_bounds(clip, f"{path}.clip"), source, f"{path}.clip")
     spec = VariantSpec(
         name=name,
         reward=reward,

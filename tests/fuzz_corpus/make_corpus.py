@@ -64,6 +64,9 @@ def main() -> None:
     )
     files["reward_bool_as_number.toml"] = b'[terms.s]\ntype = "action_cost"\nscale = true\n'
     files["reward_empty.toml"] = b""
+    files["reward_control_character_key.toml"] = (
+        b'[terms.task]\ntype = "env_reward"\n"\\r" = []\n'
+    )
     files["reward_not_a_table.yaml"] = b"- just\n- a list\n"
     files["reward_yaml_duplicate_key.yaml"] = (
         b"terms:\n  task: {type: env_reward}\n  task: {type: action_cost, scale: 9}\n"
@@ -94,6 +97,7 @@ def main() -> None:
     files["study_non_utf8.toml"] = STUDY.encode() + b'name = "\xff\xfe"\n'
     files["study_deep_nested_array.toml"] = STUDY.encode() + b"gamma = " + b"[" * 3000 + b"]" * 3000
     files["study_not_toml.toml"] = b"\x00\x01\x02 binary junk\n"
+    files["study_clip_is_a_boolean.toml"] = STUDY.encode() + b"clip = false\n"
     files["study_variants_not_a_table.toml"] = b'variants = 3\n[env]\nid = "FrozenLake-v1"\n'
     # .npy files
     files["npy_valid_potential.npy"] = npy_bytes(np.zeros(5))
