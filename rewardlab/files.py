@@ -131,6 +131,11 @@ def key_path(prefix: str, key: object) -> str:
     return f"{prefix}.{label}" if prefix else label
 
 
+def _show(value: object, limit: int = 60) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else f"{text[: limit - 5]}...{text[-2:]}"
+
+
 def _one_line(text: object) -> str:
     return " ".join(str(text).split())
 
@@ -163,10 +168,15 @@ def parse_yaml(text: str, source: str) -> Any:
     Python objects, ever).
     """
     yaml: Any = require_extra("yaml", "yaml", "loading YAML files")
-    loader_cls = getattr(yaml, "CSafeLoader", None) or yaml.SafeLoader
+    base = getattr(yaml, "CSafeLoader", None) or yaml.SafeLoader
     try:
-        _check_yaml_events(yaml.parse(text, Loader=loader_cls), source, yaml)
-        return yaml.load(text, Loader=loader_cls)
+        _check_yaml_events(yaml.parse(text, Loader=base), source, yaml)
+        loader = _strict_safe_loader(yaml, base)(text)
+        loader.source = source
+        try:
+            return loader.get_single_data()
+        finally:
+            loader.dispose()
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
@@ -180,6 +190,37 @@ def parse_yaml(text: str, source: str) -> Any:
             f"{source}: YAML nested too deeply to parse (the limit is {MAX_NESTING_DEPTH} "
             "levels); flatten the file."
         ) from None
+
+
+def _strict_safe_loader(yaml: Any, base: type) -> type:
+    """A safe loader whose mappings refuse duplicate keys instead of keeping the last."""
+    merge_tag = "tag:yaml.org,2002:merge"
+
+    class StrictSafeLoader(base):
+        source = "<yaml>"
+
+        def construct_mapping(self, node: Any, deep: bool = False) -> Any:
+            if isinstance(node, yaml.MappingNode):
+                seen: dict[Any, int] = {}
+                for key_node, _ in node.value:
+                    if key_node.tag == merge_tag:
+                        continue
+                    key = self.construct_object(key_node, deep=True)
+                    line = key_node.start_mark.line + 1
+                    try:
+                        first = seen.get(key)
+                    except TypeError:  # unhashable: the base class reports it
+                        continue
+                    if first is not None:
+                        raise ConfigError(
+                            f"{self.source}: line {line}: key {_show(key)} is given twice in one "
+                            f"mapping (first on line {first}); YAML would keep only the last. "
+                            "Delete or rename one of them."
+                        )
+                    seen[key] = line
+            return super().construct_mapping(node, deep=deep)
+
+    return StrictSafeLoader
 
 
 class _Frame:
@@ -204,6 +245,7 @@ class _Frame:
 def _check_yaml_events(events: Any, source: str, yaml: Any) -> None:
     """Depth, expanded size, recursive aliases and duplicate keys, from the event stream."""
     stack: list[_Frame] = []
+    resolver = yaml.resolver.Resolver()
     sizes: dict[str, int] = {}
     open_anchors: set[str] = set()
 
@@ -273,14 +315,18 @@ def _check_yaml_events(events: Any, source: str, yaml: Any) -> None:
                 # a key: check it is new in this mapping, then wait for its value
                 label = event.value if isinstance(event, yaml.ScalarEvent) else f"*{event.anchor}"
                 if isinstance(event, yaml.ScalarEvent) and label != "<<":
-                    if label in top.keys:
+                    tag = event.tag
+                    if tag in (None, "!"):
+                        tag = resolver.resolve(yaml.ScalarNode, event.value, event.implicit)
+                    ident = f"{tag} {label}"  # 1 and "1" are different keys
+                    if ident in top.keys:
                         path = key_path(top.path, label)
                         raise ConfigError(
                             f"{source}: {path}: key {label!r} is given twice in one mapping "
-                            f"(line {top.keys[label]} and line {line_of(event)}); YAML would "
+                            f"(line {top.keys[ident]} and line {line_of(event)}); YAML would "
                             "keep only the last. Delete or rename one of them."
                         )
-                    top.keys[label] = line_of(event)
+                    top.keys[ident] = line_of(event)
                 top.size += size
                 top.key = label
                 top.expect_key = False

@@ -318,3 +318,21 @@ def test_irl_out_that_is_a_file_is_refused_before_training(tmp_path: Path) -> No
          "--demos", str(CORPUS / "demos_valid.npz"), "--out", str(tmp_path / "taken")]
     )  # fmt: skip
     assert code == 2 and "taken: exists and is not a directory" in err
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("{a: 1, a: 2}", r"s: a: key 'a' is given twice .*line 1 and line 1"),
+        ('a: 1\n"a": 2\n', r"s: a: key 'a' is given twice .*line 1 and line 2"),
+        ("x: 1\n01: 2\n1: 3\n", r"s: line 3: key 1 is given twice .*first on line 2"),
+    ],
+)
+def test_yaml_duplicate_keys_as_yaml_defines_them(text: str, message: str) -> None:
+    with pytest.raises(ConfigError, match=message):
+        parse_yaml(text, "s")
+
+
+def test_yaml_keys_that_only_look_alike_are_distinct() -> None:
+    assert parse_yaml('1: a\n"1": b\n', "s") == {1: "a", "1": "b"}
+    assert parse_yaml("b: &b {x: 1}\nm: {<<: *b, x: 2}\n", "s")["m"] == {"x": 2}
