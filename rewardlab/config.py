@@ -48,6 +48,7 @@ from __future__ import annotations
 
 import importlib
 import inspect
+import math
 import re
 import sys
 from collections.abc import Iterator, Mapping
@@ -55,9 +56,8 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from rewardlab.errors import ConfigError, RewardlabError
+from rewardlab.files import key_path, load_npy, parse_toml, parse_yaml, read_text_file
 from rewardlab.reward import Reward
 from rewardlab.shaping.potential_shaping import PotentialShaping
 from rewardlab.shaping.potentials import (
@@ -172,29 +172,18 @@ def load_reward(path: str | Path) -> Reward:
     """Load an :class:`rl.Reward <rewardlab.Reward>` from a ``.toml``, ``.yaml`` or ``.yml`` file.
 
     YAML needs PyYAML (``pip install 'rewardlab[yaml]'``); TOML uses the standard library.
+    The file is read through :mod:`rewardlab.files`: at most
+    :data:`~rewardlab.files.MAX_TEXT_BYTES`, UTF-8, nested at most
+    :data:`~rewardlab.files.MAX_NESTING_DEPTH` deep, at most
+    :data:`~rewardlab.files.MAX_CONFIG_VALUES` values (YAML aliases counted expanded), no
+    duplicate YAML keys.
     """
     p = Path(path)
-    if not p.is_file():
-        raise ConfigError(f"{p}: no such reward file.")
     suffix = p.suffix.lower()
-    text = p.read_text(encoding="utf-8")
-    if suffix == ".toml":
-        import tomllib
-
-        try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise ConfigError(f"{p}: not valid TOML: {exc}.") from exc
-    elif suffix in (".yaml", ".yml"):
-        from rewardlab.errors import require_extra
-
-        yaml: Any = require_extra("yaml", "yaml", "loading YAML reward files")
-        try:
-            data = yaml.safe_load(text)
-        except yaml.YAMLError as exc:
-            raise ConfigError(f"{p}: not valid YAML: {exc}.") from exc
-    else:
+    if suffix not in (".toml", ".yaml", ".yml"):
         raise ConfigError(f"{p}: unknown reward file type {suffix!r}; use .toml, .yaml or .yml.")
+    text = read_text_file(p, "reward file")
+    data = parse_toml(text, str(p)) if suffix == ".toml" else parse_yaml(text, str(p))
     return reward_from_dict(data, source=str(p), base_dir=p.parent)
 
 
@@ -210,7 +199,7 @@ def reward_from_dict(
     """
     base = Path(base_dir) if base_dir is not None else Path.cwd()
     if not isinstance(spec, Mapping):
-        raise ConfigError(f"{source}: expected a table with a 'terms' key, got {spec!r}.")
+        raise ConfigError(f"{source}: expected a table with a 'terms' key, got {_show(spec)}.")
     unknown = set(spec) - {"terms", "weights", "on_nonfinite"}
     if unknown:
         raise ConfigError(
@@ -221,43 +210,129 @@ def reward_from_dict(
     if not isinstance(terms_spec, Mapping) or not terms_spec:
         raise ConfigError(
             f"{source}: key 'terms' must be a non-empty table of terms, e.g. "
-            '[terms.task] type = "env_reward"; got {terms_spec!r}.'
+            f'[terms.task] type = "env_reward"; got {_show(terms_spec)}.'
         )
     weights_spec = spec.get("weights", {})
     if not isinstance(weights_spec, Mapping):
-        raise ConfigError(f"{source}: key 'weights' must be a table, got {weights_spec!r}.")
+        raise ConfigError(f"{source}: key 'weights' must be a table, got {_show(weights_spec)}.")
     terms: dict[str, Any] = {}
     weights: dict[str, float] = {}
     for name, tspec in terms_spec.items():
-        path = f"terms.{name}"
+        path = key_path("terms", name)
+        if not isinstance(name, str) or not name:
+            raise ConfigError(
+                f"{source}: {path}: a term name must be a non-empty string, got "
+                f"{_show(name)}; write the name as a plain word, e.g. [terms.task]."
+            )
         if not isinstance(tspec, Mapping):
             raise ConfigError(
-                f"{source}: {path}: expected a table with a 'type' key, got {tspec!r}."
+                f"{source}: {path}: expected a table with a 'type' key, got {_show(tspec)}."
             )
         tspec = dict(tspec)
         if "weight" in tspec:
             if name in weights_spec:
                 raise ConfigError(
-                    f"{source}: {path}.weight and weights.{name} are both given; keep one."
+                    f"{source}: {path}.weight and {key_path('weights', name)} are both given; "
+                    "keep one."
                 )
             weights[name] = _number(tspec.pop("weight"), f"{source}: {path}.weight")
         terms[name] = _build(tspec, source, path, base, TERM_TYPES, "term")
     for name, w in weights_spec.items():
         if name not in terms:
             raise ConfigError(
-                f"{source}: weights.{name}: no term named {name!r}; the terms are {list(terms)}."
+                f"{source}: {key_path('weights', name)}: no term named {_show(name)}; the terms "
+                f"are {list(terms)}."
             )
-        weights[name] = _number(w, f"{source}: weights.{name}")
+        weights[name] = _number(w, f"{source}: {key_path('weights', name)}")
     try:
         return Reward(terms, weights, on_nonfinite=spec.get("on_nonfinite", "raise"))
     except RewardlabError as exc:
-        raise ConfigError(f"{source}: {exc}") from exc
+        raise ConfigError(f"{source}: {_flat(exc)}") from exc
+
+
+def _show(value: Any, limit: int = 80) -> str:
+    """``repr(value)``, shortened to ``limit`` characters for a one-line message."""
+    text = repr(value)
+    return text if len(text) <= limit else f"{text[: limit - 5]}...{text[-2:]}"
+
+
+def _flat(exc: BaseException) -> str:
+    """An exception's message on one line."""
+    return " ".join(str(exc).split())
 
 
 def _number(value: Any, where: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ConfigError(f"{where}: expected a number, got {value!r}.")
-    return float(value)
+        raise ConfigError(f"{where}: expected a number, got {_show(value)}.")
+    try:
+        return float(value)
+    except OverflowError:
+        raise ConfigError(
+            f"{where}: the number {_show(value)} is too large for a float; use a finite number."
+        ) from None
+
+
+def _numeric_list(value: list[Any], where: str) -> list[Any]:
+    """Check that a list parameter is a non-empty rectangular array of finite numbers.
+
+    Booleans are not numbers here (``true`` in a table is a typo); the nesting depth is already
+    bounded by :data:`rewardlab.files.MAX_NESTING_DEPTH`, so the recursion is too.
+    """
+
+    def shape(v: Any, idx: str) -> tuple[int, ...]:
+        if isinstance(v, list):
+            if not v:
+                raise ConfigError(
+                    f"{where}{idx}: an empty list; expected a non-empty list of numbers."
+                )
+            shapes = [shape(x, f"{idx}[{i}]") for i, x in enumerate(v)]
+            for i, sh in enumerate(shapes):
+                if sh != shapes[0]:
+                    raise ConfigError(
+                        f"{where}: ragged array: {idx or ''}[0] has shape {shapes[0]} but "
+                        f"{idx or ''}[{i}] has shape {sh}; every row must have the same length."
+                    )
+            return (len(v), *shapes[0])
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise ConfigError(f"{where}{idx}: expected a number, got {_show(v)}.")
+        try:
+            ok = math.isfinite(float(v))
+        except OverflowError:
+            ok = False
+        if not ok:
+            raise ConfigError(f"{where}{idx}: expected a finite number, got {_show(v)}.")
+        return ()
+
+    shape(value, "")
+    return value
+
+
+_NUMBER_TYPES = {"float", "int"}
+
+
+def _check_annotated_types(factory: Any, kwargs: dict[str, Any], where: str) -> None:
+    """Refuse a value whose type contradicts a built-in constructor's annotation.
+
+    ``on_termination_only = "no"`` must not be read as true, nor ``scale = true`` as 1.
+    """
+    try:
+        params = inspect.signature(factory).parameters
+    except (TypeError, ValueError):
+        return
+    for key, value in kwargs.items():
+        if key not in params or value is None:
+            continue
+        ann = params[key].annotation
+        if not isinstance(ann, str):
+            ann = getattr(ann, "__name__", "")
+        parts = {a.strip() for a in ann.split("|")} - {"None"}
+        if parts == {"bool"} and not isinstance(value, bool):
+            raise ConfigError(
+                f"{where}.{key}: expected true or false, got {_show(value)}; write {key} = true or "
+                f"{key} = false (no quotes)."
+            )
+        if parts and parts <= _NUMBER_TYPES:
+            _number(value, f"{where}.{key}")
 
 
 def _build(
@@ -281,10 +356,15 @@ def _build(
         factory = resolve_ref(type_name, f"{where}.type: ", base)
     else:
         raise ConfigError(
-            f"{where}.type: unknown {kind} type {type_name!r}; expected one of "
+            f"{where}.type: unknown {kind} type {_show(type_name)}; expected one of "
             f"{sorted(registry)} or 'package.module:attr'."
         )
-    kwargs = {k: _param(k, v, source, f"{path}.{k}", base) for k, v in spec.items()}
+    kwargs = {k: _param(k, v, source, key_path(path, k), base) for k, v in spec.items()}
+    if isinstance(type_name, str) and type_name in registry:
+        _check_annotated_types(factory, kwargs, where)
+        for k, v in kwargs.items():
+            if isinstance(v, list):
+                _numeric_list(v, key_path(where, k))
     if kind == "term" and not kwargs and _is_term_function(factory):
         return FunctionTerm(factory)
     if not callable(factory) or (
@@ -292,8 +372,8 @@ def _build(
     ):
         if kwargs:
             raise ConfigError(
-                f"{where}: {type_name!r} is an object, not a constructor; it takes no parameters "
-                f"but got {sorted(kwargs)}."
+                f"{where}: {_show(type_name)} is an object, not a constructor; it takes no "
+                f"parameters but got {sorted(kwargs)}."
             )
         obj = factory
     else:
@@ -301,13 +381,15 @@ def _build(
         try:
             obj = factory(**kwargs)
         except RewardlabError as exc:
-            raise ConfigError(f"{where}: {exc}") from exc
-        except TypeError as exc:
-            raise ConfigError(f"{where}: cannot build {type_name!r}: {exc}.") from exc
+            raise ConfigError(f"{where}: {_flat(exc)}") from exc
+        except (TypeError, ValueError, OverflowError) as exc:
+            raise ConfigError(f"{where}: cannot build {_show(type_name)}: {_flat(exc)}.") from exc
     if kind == "term" and not isinstance(obj, Term):
         if callable(obj):
             return FunctionTerm(obj)
-        raise ConfigError(f"{where}: {type_name!r} did not produce a reward term, got {obj!r}.")
+        raise ConfigError(
+            f"{where}: {_show(type_name)} did not produce a reward term, got {_show(obj)}."
+        )
     return obj
 
 
@@ -365,7 +447,7 @@ def _param(key: str, value: Any, source: str, path: str, base: Path) -> Any:
             return value
         raise ConfigError(
             f"{source}: {path}: expected 'package.module:attr', a table with a 'type', or a list "
-            f"of values, got {value!r}."
+            f"of values, got {_show(value)}."
         )
     if key in _CALLABLE_PARAMS and isinstance(value, str) and _REF.match(value):
         return resolve_ref(value, f"{source}: {path}: ", base)
@@ -374,10 +456,7 @@ def _param(key: str, value: Any, source: str, path: str, base: Path) -> Any:
         if file.suffix != ".npy" or not file.is_file():
             raise ConfigError(
                 f"{source}: {path}: expected a list of numbers or an existing .npy file, got "
-                f"{value!r} (resolved to {file})."
+                f"{_show(value)} (resolved to {file})."
             )
-        try:
-            return np.load(file, allow_pickle=False)
-        except ValueError as exc:
-            raise ConfigError(f"{source}: {path}: cannot load {file}: {exc}.") from exc
+        return load_npy(file, f"{source}: {path}")
     return value

@@ -33,9 +33,9 @@ from typing import TYPE_CHECKING
 from rewardlab.lazy import lazy_exports
 
 if TYPE_CHECKING:
-    from rewardlab.envs.grid import DOWN, LEFT, RIGHT, UP, TabularArrays
     from rewardlab.envs.absent_supervisor import AbsentSupervisorEnv
     from rewardlab.envs.boat_race import BoatRaceEnv
+    from rewardlab.envs.grid import DOWN, LEFT, RIGHT, UP, TabularArrays
     from rewardlab.envs.progress_chain import ProgressChainEnv
     from rewardlab.envs.registration import ENV_IDS, MAX_EPISODE_STEPS, register_envs
     from rewardlab.envs.tomato_watering import TomatoWateringEnv

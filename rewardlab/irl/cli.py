@@ -30,6 +30,7 @@ import numpy as np
 
 from rewardlab.cli_utils import key_value_pairs, load_tabular_mdp
 from rewardlab.errors import ConfigError
+from rewardlab.files import load_npy
 
 __all__ = ["register", "run"]
 
@@ -59,10 +60,7 @@ def _features(spec: str, mdp: Any) -> np.ndarray:
             f"rewardlab irl: --features must be 'onehot', 'onehot-sa' or an existing .npy file, "
             f"got {spec!r}."
         )
-    try:
-        return np.asarray(np.load(path, allow_pickle=False), dtype=np.float64)
-    except ValueError as exc:
-        raise ConfigError(f"rewardlab irl: --features {spec}: {exc}") from exc
+    return np.asarray(load_npy(path, f"{_PROG}: --features"), dtype=np.float64)
 
 
 def _horizon(text: str | None, demos: Any) -> int | None:
@@ -87,11 +85,30 @@ def _true_reward(spec: str, mdp: Any) -> Any:
     if spec == "none":
         return None
     path = Path(spec)
-    if not path.is_file():
+    if path.suffix != ".npy" or not path.is_file():
         raise ConfigError(
-            f"rewardlab irl: --true-reward must be 'env', 'none' or a .npy file, got {spec!r}."
+            f"rewardlab irl: --true-reward must be 'env', 'none' or an existing .npy file, got "
+            f"{spec!r}."
         )
-    return np.load(path, allow_pickle=False)
+    return np.asarray(load_npy(path, f"{_PROG}: --true-reward"), dtype=np.float64)
+
+
+def _out_dir(text: str) -> Path:
+    """Create ``--out`` before any work, or say why it cannot be written."""
+    out = Path(text)
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"{_PROG}: --out {text}: exists and is not a directory; pick a new path.")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".rewardlab-write-test"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:
+        raise ConfigError(
+            f"{_PROG}: --out {text}: cannot write there ({exc.strerror or exc}); pick a "
+            "writable directory."
+        ) from None
+    return out
 
 
 def _plot(curve: dict[str, Any], history: Any, path: Path) -> bool:
@@ -122,6 +139,7 @@ def run(args: argparse.Namespace) -> int:
     from rewardlab.irl.demos import Demonstrations
     from rewardlab.irl.maxent import maxent
 
+    out = _out_dir(args.out)
     mdp = _load_mdp(args)
     demos = Demonstrations.load(args.demos)
     horizon = _horizon(args.horizon, demos)
@@ -141,8 +159,6 @@ def run(args: argparse.Namespace) -> int:
     )
     true_r = _true_reward(args.true_reward, mdp)
     ev = res.evaluate(true_r) if true_r is not None else None
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     files = {
         "reward": str(res.save(out / "reward.npz")),
         "table": str(res.save_table(out / "reward_table.npy")),

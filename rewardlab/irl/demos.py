@@ -17,7 +17,6 @@ Every malformed input fails with a message naming the trajectory and the index.
 
 from __future__ import annotations
 
-import zipfile
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,6 +26,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from rewardlab.errors import ConfigError, InvalidParameterError, require_extra
+from rewardlab.files import load_npz
 from rewardlab.mdp.tabular import TabularMDP
 
 __all__ = ["Demonstrations", "ExpertOccupancy", "rollouts"]
@@ -144,6 +144,7 @@ class Demonstrations:
             aa.append(a_arr)
         object.__setattr__(self, "states", tuple(ss))
         object.__setattr__(self, "actions", tuple(aa))
+        object.__setattr__(self, "_where", where)  # named in later errors (not a field)
 
     # ------------------------------------------------------------------------------------------
     def __len__(self) -> int:
@@ -163,12 +164,16 @@ class Demonstrations:
         return f"Demonstrations(n_trajectories={len(self)}, n_steps={self.n_steps})"
 
     # ------------------------------------------------------------------------------------------
-    def check(self, mdp: TabularMDP, where: str = "demonstrations") -> None:
+    def check(self, mdp: TabularMDP, where: str | None = None) -> None:
         """Check the trajectories against ``mdp``; raise naming the trajectory and step.
+
+        ``where`` prefixes the messages (default: the file they were loaded from, or
+        ``"demonstrations"``).
 
         Checked: states in ``[0, S)``, actions in ``[0, A)``, no step taken from a terminal state,
         and every observed transition ``s_t, a_t → s_{t+1}`` possible (``P > 0``).
         """
+        where = where or str(getattr(self, "_where", "demonstrations"))
         n_s, n_a = mdp.n_states, mdp.n_actions
         p = mdp.transitions
         for i, (s, a) in enumerate(zip(self.states, self.actions, strict=True)):
@@ -208,7 +213,7 @@ class Demonstrations:
                     )
 
     def occupancy(
-        self, mdp: TabularMDP, horizon: int | None, *, where: str = "demonstrations"
+        self, mdp: TabularMDP, horizon: int | None, *, where: str | None = None
     ) -> ExpertOccupancy:
         """Empirical discounted occupancy ``Σ_{t<H} γ^t D_E[t]`` (γ = ``mdp.gamma``).
 
@@ -343,20 +348,15 @@ class Demonstrations:
 
     @classmethod
     def load(cls, path: str | Path) -> Demonstrations:
-        """Read a ``.npz`` file (``allow_pickle=False``); see the module doc for its keys."""
+        """Read a ``.npz`` file; see the module doc for its keys.
+
+        Read by :func:`rewardlab.files.load_npz`: never unpickled (``allow_pickle=False``), its
+        headers checked (numeric dtypes, bounded shapes, not truncated, finite) before reading.
+        """
         p = Path(path)
         if not p.is_file():
             raise ConfigError(f"demonstrations file {str(p)!r} does not exist.")
-        try:
-            with np.load(p, allow_pickle=False) as data:
-                arrays = {k: np.asarray(data[k]) for k in data.files}
-        except ValueError as exc:
-            raise ConfigError(
-                f"{p}: cannot be read without unpickling ({exc}); demonstrations must be plain "
-                "integer arrays (np.savez(path, states=..., actions=..., lengths=...))."
-            ) from exc
-        except (OSError, zipfile.BadZipFile) as exc:
-            raise ConfigError(f"{p}: not a readable .npz archive ({exc}).") from exc
+        arrays = load_npz(p, "demonstrations")
         missing = [k for k in ("states", "actions") if k not in arrays]
         if missing:
             raise ConfigError(

@@ -24,7 +24,13 @@ from typing import TYPE_CHECKING
 from rewardlab.lazy import lazy_exports
 
 if TYPE_CHECKING:
-    from rewardlab.mdp.constructors import GRID_ACTIONS, from_gymnasium, gridworld, random_mdp
+    from rewardlab.mdp.constructors import (
+        GRID_ACTIONS,
+        from_gymnasium,
+        gridworld,
+        load_gridworld,
+        random_mdp,
+    )
     from rewardlab.mdp.soft import Occupancy, SoftValueResult, occupancy, soft_value_iteration
     from rewardlab.mdp.solvers import (
         ValueIterationResult,
@@ -49,6 +55,7 @@ __all__ = [
     "from_gymnasium",
     "greedy_policy",
     "gridworld",
+    "load_gridworld",
     "occupancy",
     "optimal_action_sets",
     "policy_evaluation",
