@@ -169,6 +169,101 @@ def power_share_at(x: FloatArray, frequency: float) -> tuple[float, float]:
     return g, float((1.0 - g) ** (power.size - 1))
 
 
+def lag1_autocorrelation(x: FloatArray) -> float:
+    """Red-noise coefficient of ``x``: bias-corrected lag-1 autocorrelation, clipped to [0, 0.99].
+
+    ``r = sum_t (x_t - xbar)(x_{t+1} - xbar) / sum_t (x_t - xbar)^2`` is biased low by about
+    ``(1 + 4 r) / n`` for an AR(1) series with fitted intercept and trend (Marriott & Pope 1954;
+    Kendall 1954), so ``rho = clip(r + (1 + 4 r) / n, 0, 0.99)``. Clipped at 0 because red noise
+    has ``rho >= 0``: a negative lag-1 correlation is the signature of twitching, which the null
+    must not absorb; clipped at 0.99 so that the prewhitening filter stays invertible.
+
+    Example:
+        >>> round(lag1_autocorrelation(np.array([1.0, -1.0] * 10)), 3)   # alternating: not red
+        0.0
+    """
+    c = x - x.mean()
+    denom = float(c @ c)
+    if x.size < 3 or denom <= 1e-300 * x.size:
+        return 0.0
+    r = float(c[:-1] @ c[1:]) / denom
+    return float(min(0.99, max(0.0, r + (1.0 + 4.0 * r) / x.size)))
+
+
+def prewhiten(x: FloatArray, rho: float) -> FloatArray:
+    """Residuals of the AR(1) red-noise model: ``e_t = d_{t+1} - rho d_t`` for the detrended ``d``.
+
+    ``d`` is ``x`` minus its least-squares line. Under the null ``x_t = a + b t + u_t`` with
+    ``u_t = rho u_{t-1} + eps_t`` (white ``eps``), ``e`` is white noise, and a periodic component
+    of ``x`` survives the filter with gain ``|1 - rho e^{-2 pi i f}|`` (a smooth function of the
+    frequency ``f``), so a spectral line stays a line. This is the time-domain form of dividing the
+    periodogram by the fitted AR(1) spectrum ``S(f) = s^2 / |1 - rho e^{-2 pi i f}|^2`` (Gilman,
+    Fuglister & Mitchell 1963; Mann & Lees 1996), without the leakage of a steep red spectrum.
+    With ``rho = 0`` it returns ``d`` unchanged (length ``n``).
+
+    Example:
+        >>> prewhiten(np.array([0.0, 1.0, 2.0, 3.0]), 0.5)   # a line detrends to zero
+        array([0., 0., 0.])
+    """
+    t = np.arange(x.size, dtype=np.float64)
+    slope, intercept = np.polyfit(t, x, 1)
+    d = x - (slope * t + intercept)
+    if rho == 0.0:
+        return d
+    return np.asarray(d[1:] - rho * d[:-1], dtype=np.float64)
+
+
+def fisher_g_peaks(
+    x: FloatArray, min_cycles: float, n_cycles: int | None = None
+) -> tuple[float, float, float, float]:
+    """Fisher's g for the strongest periodogram peak that makes at least ``min_cycles`` cycles.
+
+    ``I_k = |sum_t (x_t - xbar) e^{-2 pi i k t / N}|^2`` for ``k = 1..m``, ``m = floor((N-1)/2)``
+    (zero and Nyquist left out). Candidates are the local maxima of ``I`` (``I_k >= I_{k+-1}``)
+    whose frequency, refined on an 8x zero-padded periodogram within one bin, makes
+    ``f * n_cycles >= min_cycles`` cycles over the signal (``n_cycles`` defaults to ``N``): the
+    refinement keeps a slow drift of 3.9 cycles out of the bin k = 4, and leakage from a drift
+    decays monotonically, so it makes no local maximum. With ``I_*`` the largest candidate,
+    ``g = I_* / sum_k I_k`` (the sum over **all** bins, drift included, so a dominant slow drift
+    leaves a small g) and, since each ``I_k / sum I`` is Beta(1, m - 1) under Gaussian white noise,
+    ``p = min(1, m (1 - g)^(m - 1))`` is a valid, slightly conservative p-value (Fisher 1929).
+    Returns ``(frequency, g, p, cycles)``; ``(0, 0, 1, 0)`` without a candidate.
+
+    Example:
+        >>> f, g, p, c = fisher_g_peaks(np.cos(2 * np.pi * 0.25 * np.arange(64)), 4.0)
+        >>> f, c, p < 1e-6
+        (0.25, 16.0, True)
+        >>> fisher_g_peaks(np.sin(2 * np.pi * 3.9 * np.arange(64) / 64), 4.0)[2]   # a drift
+        1.0
+    """
+    n = x.size
+    span = n if n_cycles is None else n_cycles
+    m = (n - 1) // 2
+    c = x - x.mean()
+    if m < 2:
+        return 0.0, 0.0, 1.0, 0.0
+    power = np.abs(np.fft.rfft(c)[1 : m + 1]) ** 2
+    total = float(power.sum())
+    if total <= 1e-300 * n:
+        return 0.0, 0.0, 1.0, 0.0
+    pad = 8
+    fine = np.abs(np.fft.rfft(c, pad * n)) ** 2
+    left = np.concatenate([[-np.inf], power[:-1]])
+    right = np.concatenate([power[1:], [-np.inf]])
+    best_k, best_f = -1, 0.0
+    for k in np.flatnonzero((power >= left) & (power >= right)):
+        j0, j1 = pad * k, pad * (k + 2) + 1  # bins k..k+2 of the fine grid (bin index k+1)
+        j = j0 + int(np.argmax(fine[j0:j1]))
+        f_ref = j / (pad * n)
+        if f_ref * span >= min_cycles and (best_k < 0 or power[k] > power[best_k]):
+            best_k, best_f = int(k), f_ref
+    if best_k < 0:
+        return 0.0, 0.0, 1.0, 0.0
+    g = float(power[best_k] / total)
+    freq = float((best_k + 1) / n)
+    return freq, g, float(min(1.0, m * (1.0 - g) ** (m - 1))), float(best_f * span)
+
+
 Statistic = Callable[[FloatArray], FloatArray]
 
 

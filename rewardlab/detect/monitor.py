@@ -185,7 +185,7 @@ class OscillationMonitor(Monitor):
         reference: npt.ArrayLike | None = None,
         *,
         alpha: float = 0.05,
-        null: Null = "white_noise",
+        null: Null = "red_noise",
         min_cycles: float = 4.0,
         window: int | None = 512,
     ) -> None:

@@ -11,9 +11,11 @@ from scipy import stats
 
 from rewardlab.detect._stats import (
     dominant_frequency,
-    fisher_g,
+    fisher_g_peaks,
     fmt_p,
+    lag1_autocorrelation,
     power_share_at,
+    prewhiten,
     runs_test,
 )
 from rewardlab.detect._validate import as_series, check_alpha
@@ -22,7 +24,25 @@ from rewardlab.errors import InvalidParameterError
 
 OSCILLATION_MIN_LENGTH = 20
 
-Null = Literal["white_noise", "random_walk"]
+Null = Literal["red_noise", "white_noise", "random_walk"]
+
+#: Default minimum effects: the sign-change rate must exceed its null by this much ...
+MIN_RATE_EXCESS = 0.1
+#: ... or the spectral peak must hold at least this share of the (prewhitened) signal's power.
+MIN_POWER_SHARE = 0.1
+
+
+def _number(value: object, name: str, where: str, low: float, high: float) -> float:
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, (int, float))
+        or not low <= value <= high
+        or math.isnan(value)
+    ):
+        raise InvalidParameterError(
+            f"{where}: {name} must be a number in [{low:g}, {high:g}], got {value!r}."
+        )
+    return float(value)
 
 
 def oscillation(
@@ -30,31 +50,50 @@ def oscillation(
     reference: npt.ArrayLike | None = None,
     *,
     alpha: float = 0.05,
-    null: Null = "white_noise",
+    null: Null = "red_noise",
     min_cycles: float = 4.0,
+    min_rate_excess: float = MIN_RATE_EXCESS,
+    min_power_share: float = MIN_POWER_SHARE,
 ) -> Finding:
     """Does a signal (an action dimension, an observation component) twitch or oscillate?
 
-    The analysed series ``y`` is the signal itself (``null="white_noise"``: the no-oscillation
-    model is i.i.d. noise, right for actions) or its increments ``y_t = x_{t+1} - x_t``
-    (``null="random_walk"``: the model is a random walk, right for positions and other integrated
-    quantities, whose own sign-change rate is low and whose spectrum is red). Two arms, each at
-    level ``alpha / 2`` (Bonferroni: the false-positive rate under the null is at most ``alpha``):
+    **What the test assumes (the null model of "no oscillation").** ``null="red_noise"``
+    (default): the signal is a line plus AR(1) red noise ``u_t = rho u_{t-1} + eps_t`` with
+    ``rho >= 0`` — white noise (``rho = 0``) and the smooth, slowly wandering actions of a good
+    continuous-control policy (``rho`` near 1) both belong to it, as in the red-noise tests of
+    climate science (Gilman, Fuglister & Mitchell 1963; Mann & Lees 1996). ``rho`` is the
+    bias-corrected lag-1 autocorrelation of the detrended signal, clipped to [0, 0.99]
+    (:func:`~rewardlab.detect._stats.lag1_autocorrelation`); an AR(p) null with p > 1 is not used
+    because an AR(2) models a pure oscillation itself. ``null="white_noise"`` fixes ``rho = 0``
+    (i.i.d. noise); ``null="random_walk"`` analyses the increments ``x_{t+1} - x_t`` with
+    ``rho = 0`` (positions and other integrated quantities).
 
-    1. **Sign changes.** The rate ``c = (#sign changes of y - median(y)) / (n - 1)`` is compared
-       with its null expectation (about 1/2) by the Wald–Wolfowitz runs test (Wald & Wolfowitz
-       1940), one-sided for *more* changes: twitching. With a ``reference`` (the same signal under a
-       baseline reward or policy), ``c`` is compared with the reference's rate ``c_ref`` by a
-       one-sided two-proportion z-test,
-       ``z = (c - c_ref) / sqrt(c_bar (1 - c_bar)(1/N + 1/N_ref))``.
-    2. **Dominant frequency.** The periodogram of the detrended ``y`` and Fisher's g test
-       (Fisher 1929), ``g = max_k I_k / sum_k I_k``, ``p <= m (1 - g)^(m - 1)``. The peak counts
-       only if it completes at least ``min_cycles`` cycles over the signal (slow drifts are not
-       oscillations) and, with a reference, if the reference has no significant power at that
-       frequency (``(1 - g_ref)^(m_ref - 1) >= alpha / 2``).
+    Two arms, each at level ``alpha / 2`` (Bonferroni: the false-positive rate under the null is
+    at most ``alpha``), each with a minimum effect a user cares about:
 
-    ``p_value = min(1, 2 * min(p_changes, p_frequency))``; it fires when ``p_value < alpha``.
-    ``effect = c - c_0`` with ``c_0`` the null expectation or ``c_ref``; in [-1, 1].
+    1. **Sign changes** of the analysed series ``y`` (the signal, or its increments). The rate
+       ``c = (#sign changes of y - median(y)) / (n - 1)`` against its white-noise expectation
+       (about 1/2) by the Wald–Wolfowitz runs test (Wald & Wolfowitz 1940), one-sided for *more*
+       changes: twitching. Red noise with ``rho >= 0`` changes sign *less* often than white noise
+       (``1/2 - arcsin(rho)/pi`` for a Gaussian AR(1)), so this arm is conservative under the red
+       null. With a ``reference`` (the same signal under a baseline reward or policy), ``c`` is
+       compared with the reference's rate ``c_ref`` by a one-sided two-proportion z-test,
+       ``z = (c - c_ref) / sqrt(c_bar (1 - c_bar)(1/N + 1/N_ref))``. It counts when
+       ``p < alpha / 2`` and ``c - c_0 >= min_rate_excess``.
+    2. **Dominant frequency**, tested against the fitted red-noise spectrum: ``y`` is prewhitened,
+       ``e_t = d_{t+1} - rho d_t`` with ``d`` the detrended ``y``
+       (:func:`~rewardlab.detect._stats.prewhiten`), which is white under the null while a
+       spectral line survives; then Fisher's g (Fisher 1929) on the periodogram of ``e``,
+       ``g = I_* / sum_k I_k``, ``p <= m (1 - g)^(m - 1)``, where ``I_*`` is the largest local
+       peak that completes at least ``min_cycles`` cycles over the signal (a slow drift is not an
+       oscillation; :func:`~rewardlab.detect._stats.fisher_g_peaks`). With a reference, the peak
+       does not count when the reference (prewhitened the same way) has significant power at that
+       frequency (``(1 - g_ref)^(m_ref - 1) < alpha / 2``). It counts when ``p < alpha / 2`` and
+       ``g >= min_power_share`` (the cycle carries at least that share of the prewhitened power).
+
+    ``p_value = min(1, 2 * min(p_changes, p_frequency))``; it fires when an arm counts.
+    ``effect = c - c_0`` (``c_0``: the white-noise expectation or ``c_ref``), in [-1, 1];
+    ``details["power_share"]`` is g.
 
     Example:
         >>> t = np.arange(60)
@@ -65,20 +104,31 @@ def oscillation(
         10.0
         >>> oscillation(np.sin(2 * np.pi * t / 10), reference=np.sin(2 * np.pi * t / 10)).detected
         False
+        >>> rng = np.random.default_rng(0)
+        >>> smooth = np.zeros(200)
+        >>> for i in range(1, 200):   # AR(1), rho = 0.95: a smooth action
+        ...     smooth[i] = 0.95 * smooth[i - 1] + rng.normal()
+        >>> f = oscillation(smooth)
+        >>> f.detected, f.details["red_noise_rho"] > 0.9
+        (False, True)
     """
     where = "oscillation"
     a = check_alpha(alpha, where)
-    if null not in ("white_noise", "random_walk"):
+    if null not in ("red_noise", "white_noise", "random_walk"):
         raise InvalidParameterError(
-            f"{where}: null must be 'white_noise' or 'random_walk', got {null!r}."
+            f"{where}: null must be 'red_noise', 'white_noise' or 'random_walk', got {null!r}."
         )
     if isinstance(min_cycles, bool) or not isinstance(min_cycles, (int, float)) or min_cycles < 1:
         raise InvalidParameterError(
             f"{where}: min_cycles must be a number >= 1, got {min_cycles!r}."
         )
+    rate_min = _number(min_rate_excess, "min_rate_excess", where, 0.0, 1.0)
+    share_min = _number(min_power_share, "min_power_share", where, 0.0, 1.0)
     minimum = OSCILLATION_MIN_LENGTH + (1 if null == "random_walk" else 0)
     x = as_series(signal, "signal", where, minimum)
     y = np.diff(x) if null == "random_walk" else x
+    rho = lag1_autocorrelation(prewhiten(y, 0.0)) if null == "red_noise" else 0.0
+    e = prewhiten(y, rho)
     changes, n_signs, expected, p_runs = runs_test(y)
     transitions = max(n_signs - 1, 1)
     rate = changes / transitions
@@ -86,13 +136,14 @@ def oscillation(
         "n": int(x.size),
         "null": null if reference is None else "reference",
         "analysed": "increments" if null == "random_walk" else "signal",
+        "red_noise_rho": rho,
         "sign_changes": changes,
         "sign_change_rate": rate,
         "alpha_per_arm": a / 2,
+        "min_rate_excess": rate_min,
+        "min_power_share": share_min,
     }
-    freq, g, p_g = fisher_g(y)
-    cycles = freq * y.size
-    eligible = cycles >= min_cycles
+    freq, g, p_g, cycles = fisher_g_peaks(e, float(min_cycles), y.size)
     ref_shares = False
     if reference is None:
         base_rate = expected / transitions if n_signs > 1 else 0.5
@@ -107,7 +158,10 @@ def oscillation(
         pooled = (changes + r_changes) / (transitions + r_transitions)
         se = math.sqrt(pooled * (1 - pooled) * (1 / transitions + 1 / r_transitions))
         p_changes = float(stats.norm.sf((rate - base_rate) / se)) if se > 0 else 1.0
-        g_ref, p_ref_at = power_share_at(ry, freq) if freq > 0 else (0.0, 1.0)
+        r_rho = lag1_autocorrelation(prewhiten(ry, 0.0)) if null == "red_noise" else 0.0
+        g_ref, p_ref_at = (
+            power_share_at(prewhiten(ry, r_rho), freq) if freq > 0 else (0.0, 1.0)
+        )
         ref_shares = p_ref_at < a / 2
         details.update(
             {
@@ -117,9 +171,11 @@ def oscillation(
             }
         )
         base_txt = f"reference rate {base_rate:.3f}, two-proportion p = {fmt_p(p_changes)}"
-    p_freq = p_g if eligible and not ref_shares else 1.0
+    p_freq = p_g if not ref_shares else 1.0
     p_value = min(1.0, 2.0 * min(p_changes, p_freq))
-    detected = p_value < a
+    changes_count = p_changes < a / 2 and rate - base_rate >= rate_min
+    freq_count = p_freq < a / 2 and g >= share_min
+    detected = changes_count or freq_count
     dom = dominant_frequency(y)
     dom_period = 1.0 / dom if dom > 0 else math.inf
     period = 1.0 / freq if freq > 0 else math.inf
@@ -127,32 +183,39 @@ def oscillation(
         {
             "baseline_sign_change_rate": base_rate,
             "p_sign_changes": p_changes,
+            "sign_arm_fired": bool(changes_count),
             "dominant_frequency": dom,
             "dominant_period": dom_period,
             "tested_frequency": freq,
+            "tested_period": period,
             "cycles_in_signal": cycles,
             "fisher_g": g,
+            "power_share": g,
             "p_fisher_g": p_g,
             "min_cycles": min_cycles,
-            "peak_counts": bool(eligible and not ref_shares),
+            "peak_counts": bool(freq > 0 and not ref_shares),
             "p_frequency": p_freq,
+            "frequency_arm_fired": bool(freq_count),
         }
     )
     name = "increments of the signal" if null == "random_walk" else "signal"
-    peak = (
-        "it"
-        if dom == freq
-        else f"the strongest peak below Nyquist, {freq:.3g} cycles/step (period {period:.3g}),"
+    null_txt = (
+        f"AR(1) red noise with rho = {rho:.3f}" if null == "red_noise" else "white noise"
     )
+    if freq > 0:
+        peak_txt = (
+            f"its strongest peak of >= {min_cycles:g} cycles, {freq:.3g} cycles/step (period "
+            f"{period:.3g} steps, {cycles:.1f} cycles), holds {100 * g:.1f} % of the power left "
+            f"after removing {null_txt} (Fisher g p = {fmt_p(p_g)})"
+        )
+    else:
+        peak_txt = f"no spectral peak completes {min_cycles:g} cycles"
     txt = (
         f"The {name} changes sign at rate {rate:.3f} per step ({base_txt}); its dominant frequency "
-        f"is {dom:.3g} cycles/step (period {dom_period:.3g} steps) and {peak} makes {cycles:.1f} "
-        f"cycles holding {100 * g:.1f} % of the spectral power (Fisher g p = {fmt_p(p_g)})."
+        f"is {dom:.3g} cycles/step (period {dom_period:.3g} steps) and {peak_txt}."
     )
     if detected:
-        kind = (
-            "twitches (flips sign)" if p_changes <= p_freq else f"cycles every {period:.3g} steps"
-        )
+        kind = "twitches (flips sign)" if changes_count else f"cycles every {period:.3g} steps"
         verdict = (
             f"Combined p = {fmt_p(p_value)} < alpha = {a}: the {name} {kind} more than the "
             f"{'reference' if reference is not None else 'null model'} explains; a per-step "
@@ -160,14 +223,16 @@ def oscillation(
         )
     else:
         reason = ""
-        if not eligible and p_g < a / 2:
-            reason = f" (the spectral peak makes fewer than {min_cycles:g} cycles: a drift)"
+        if p_changes < a / 2 and not changes_count:
+            reason = f" (sign changes exceed the null by less than {rate_min:g})"
+        elif p_freq < a / 2 and not freq_count:
+            reason = f" (the spectral peak holds less than {100 * share_min:g} % of the power)"
         elif ref_shares:
             reason = " (the reference has the same periodicity)"
         verdict = f"Combined p = {fmt_p(p_value)}: no oscillation at alpha = {a}{reason}."
     return Finding(
         name="oscillation",
-        detected=detected,
+        detected=bool(detected),
         effect=rate - base_rate,
         effect_name=(
             "sign-change rate minus "
