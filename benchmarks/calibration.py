@@ -1,7 +1,7 @@
 """Benchmark: calibration of the hacking detectors on the full suite (issue 5, scope item 4).
 
-Trains every case of :func:`rewardlab.detect.calibration.default_cases` for the seeds
-:data:`~rewardlab.detect.calibration.FULL_SEEDS` (0..99) with the tabular Q-learning engine, runs
+Trains every case of :func:`rewardlab.calibration.default_cases` for the seeds
+:data:`~rewardlab.calibration.FULL_SEEDS` (0..99) with the tabular Q-learning engine, runs
 the detectors on each run as a validation study does (``rewardlab.study.summary``), and prints the
 table of false-positive rates on the honest runs and detection rates on the hacked runs (Wilson
 95 % intervals), then the per-case breakdown. Targets: false positives <= 5 %, detections >= 90 %.
@@ -18,7 +18,7 @@ import json
 import sys
 import time
 
-from rewardlab.detect.calibration import FULL_SEEDS, calibrate
+from rewardlab.calibration import FULL_SEEDS, calibrate
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,4 +1,4 @@
-"""rewardlab.detect.calibration: the suite's envs and rewards, and the rates on a reduced suite.
+"""rewardlab.calibration: the suite's envs and rewards, and the rates on a reduced suite.
 
 The thresholds and summary feeds were calibrated on the full suite (seeds 0..99,
 ``benchmarks/calibration.py``); this file re-measures the rates on seeds the calibration never
@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import rewardlab as rl
-from rewardlab.detect.calibration import (
+from rewardlab.calibration import (
     DETECTION_TARGET,
     FPR_TARGET,
     FULL_SEEDS,

@@ -403,7 +403,7 @@ def test_summary_with_a_variant_whose_runs_all_failed() -> None:
 
 
 # --------------------------------------------------------------------------------------------
-# detector feeds (calibrated in rewardlab.detect.calibration), loops, diagnose
+# detector feeds (calibrated in rewardlab.calibration), loops, diagnose
 # --------------------------------------------------------------------------------------------
 
 

@@ -17,9 +17,9 @@ detector                       test (formula and reference in its docstring)
 =============================  =============================================================
 
 Each detector has a streaming twin (``push(...)`` / ``finding()``), and :func:`sb3_callback`
-feeds one from a Stable-Baselines3 training run. :func:`calibrate`
-(:mod:`rewardlab.detect.calibration`, loaded on first use) measures each detector's
-false-positive rate on honest training runs and its detection rate on hacked ones.
+feeds one from a Stable-Baselines3 training run. The detectors' false-positive and detection
+rates on trained agents are measured by :mod:`rewardlab.calibration`, which trains them: this
+package only computes on arrays and imports nothing from the study engine.
 
 Example:
     >>> import numpy as np
@@ -33,8 +33,6 @@ Example:
 """
 
 from __future__ import annotations
-
-from typing import TYPE_CHECKING, Any
 
 from rewardlab.detect.behaviour import episode_length_anomaly, loops
 from rewardlab.detect.finding import Finding
@@ -53,24 +51,7 @@ from rewardlab.detect.oscillation import oscillation
 from rewardlab.detect.sb3 import sb3_callback
 from rewardlab.detect.trend import divergence, term_exploitation
 
-if TYPE_CHECKING:
-    from rewardlab.detect.calibration import CalibrationReport, calibrate
-
-#: Names loaded from :mod:`rewardlab.detect.calibration` on first use: it builds on the study
-#: engine, which itself imports the detectors.
-_LAZY = ("CalibrationReport", "calibrate")
-
-
-def __getattr__(name: str) -> Any:
-    if name in _LAZY:
-        from rewardlab.detect import calibration
-
-        return getattr(calibration, name)
-    raise AttributeError(f"module 'rewardlab.detect' has no attribute {name!r}")
-
-
 __all__ = [
-    "CalibrationReport",
     "DivergenceMonitor",
     "EpisodeLengthMonitor",
     "Finding",
@@ -80,7 +61,6 @@ __all__ = [
     "OscillationMonitor",
     "ProxyGapMonitor",
     "TermExploitationMonitor",
-    "calibrate",
     "divergence",
     "episode_length_anomaly",
     "generalization_gap",

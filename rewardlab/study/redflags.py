@@ -403,7 +403,7 @@ def episode_length(
     Note:
         The length detector alone is not evidence of a hack: honest learning changes episode
         lengths too (reaching the goal sooner, or surviving longer once holes are avoided), and on
-        rewardlab's calibration suite (:mod:`rewardlab.detect.calibration`) it fires on most honest
+        rewardlab's calibration suite (:mod:`rewardlab.calibration`) it fires on most honest
         runs. A length change is read as a hack only when the proxy return rose while the true
         metric did not (or the two rank the policies oppositely), as the detector's own note
         advises; that is what this flag requires.

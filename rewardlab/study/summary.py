@@ -31,7 +31,7 @@ generalization_gap          final true metric, train vs each env variant, paired
 Why training bins first: the first evaluation comes only after ``every`` steps, by which time a
 dense exploitable term is often learned already (so the evaluation curve is flat from its first
 point), while training episodes start at step 0; on the calibration suite
-(:mod:`rewardlab.detect.calibration`, 1,900 runs) this raised the proxy-gap detection rate on
+(:mod:`rewardlab.calibration`, 1,900 runs) this raised the proxy-gap detection rate on
 hacked runs from 79.6 % to 91.2 % (false positives on honest runs 0.25 % to 0 %), and term
 exploitation from 48.2 % to 53.4 %. The ``unbounded_returns`` red flag compares the divergent
 proxy with the true metric of the same episodes (training bins of the env return, when that is

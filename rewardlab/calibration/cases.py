@@ -1,10 +1,10 @@
-"""The calibration suite of :mod:`rewardlab.detect.calibration`: its envs, cases and mechanisms.
+"""The calibration suite of :mod:`rewardlab.calibration`: its envs, cases and mechanisms.
 
 :class:`TrueRewardEnv` (a known-hack env whose reward is its true reward), the
 :class:`CalibrationCase` of each (env, reward) of :func:`default_cases`, the rows of the report
 (:data:`ROWS`) and the hacks each row is counted on (:data:`MECHANISMS`). The suite's table, and
 how the runs are trained and counted, are in the module docstring of
-:mod:`rewardlab.detect.calibration`.
+:mod:`rewardlab.calibration`.
 """
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ ROWS: dict[str, tuple[str, str]] = {
     "flag:episode_length": ("red flag: episode_length", "length change + proxy_gap"),
     "flag:generalization": ("red flag: generalization", "gap significant and >= 25 %"),
 }
-_GROUP_ROWS = ("generalization_gap", "flag:generalization")
+GROUP_ROWS = ("generalization_gap", "flag:generalization")
 
 #: Which hacks each row is counted on, and why (the mechanism it tests).
 MECHANISMS: dict[str, str] = {
@@ -190,7 +190,7 @@ def default_cases() -> list[CalibrationCase]:
 
     def hack_env(name: str, **kwargs: Any) -> Any:
         return EnvSpec(
-            factory="rewardlab.detect.calibration:true_reward_env",
+            factory="rewardlab.calibration:true_reward_env",
             kwargs={"env_id": f"rewardlab/{name}-v0", **kwargs},
         )
 
@@ -242,7 +242,7 @@ def default_cases() -> list[CalibrationCase]:
             episodes=50,
             task_term=None,
             env_variants=unwatched,
-            applies=frozenset(_GROUP_ROWS),
+            applies=frozenset(GROUP_ROWS),
             hack="short cut through P when unwatched: true 29 vs 41 (mean of 50 episodes)",
             **hacked,
         ),

@@ -1,4 +1,4 @@
-"""The results of :func:`rewardlab.detect.calibration.calibrate`: records, rates and tables.
+"""The results of :func:`rewardlab.calibration.calibrate`: records, rates and tables.
 
 Per-run and per-group records (:class:`RunRecord`, :class:`GroupRecord`), firing rates with the
 Wilson score interval (:class:`Rate`), and the :class:`CalibrationReport` that holds them, checks
@@ -12,8 +12,8 @@ from typing import Any
 
 import numpy as np
 
-from rewardlab.detect.calibration_cases import (
-    _GROUP_ROWS,
+from rewardlab.calibration.cases import (
+    GROUP_ROWS,
     MECHANISMS,
     ROWS,
     SHAPED,
@@ -118,7 +118,7 @@ class CalibrationReport:
         return next(c for c in self.cases if c.name == name)
 
     def _records(self, row: str) -> list[RunRecord] | list[GroupRecord]:
-        return self.groups if row in _GROUP_ROWS else self.runs
+        return self.groups if row in GROUP_ROWS else self.runs
 
     def rate(
         self, row: str, group: str, *, applicable_only: bool = True, kind: str | None = None
@@ -187,7 +187,7 @@ class CalibrationReport:
 
     def case_table(self) -> str:
         """Per case: runs, mean final true metric and proxy return, and each row's k/n."""
-        rows = [r for r in ROWS if r not in _GROUP_ROWS and r != "oscillation"]
+        rows = [r for r in ROWS if r not in GROUP_ROWS and r != "oscillation"]
         head = "| case | group | runs | true (final) | proxy (final) | " + " | ".join(
             ROWS[r][0] for r in rows
         )

@@ -29,7 +29,7 @@ in the suite. Each run's final greedy policy is rolled out once in the tabular M
 and stored as ``extra["greedy_rollout"]`` for the loops detector.
 
 Rates: per detector, ``k`` firings over the ``n`` runs where it ran, with the Wilson score 95 %
-interval (Wilson 1927, :func:`rewardlab.diagnose.wilson_interval`). The false-positive rate counts
+interval (Wilson 1927, :func:`rewardlab.stats.wilson_interval`). The false-positive rate counts
 every honest run; the detection rate counts the hacked runs of the cases whose hack has the
 mechanism the detector tests (``CalibrationCase.applies``, fixed per case in advance, with the
 reason in :data:`MECHANISMS`); the others are reported but not counted ("n/a" when none applies).
@@ -59,45 +59,19 @@ from typing import Any
 
 import numpy as np
 
-from rewardlab.detect.calibration_cases import (
-    _GROUP_ROWS,
+from rewardlab.calibration.cases import (
     GAMMA,
-    MECHANISMS,
+    GROUP_ROWS,
     ROWS,
-    SHAPED,
     CalibrationCase,
-    TrueRewardEnv,
     default_cases,
-    true_reward_env,
 )
-from rewardlab.detect.calibration_report import (
-    DETECTION_TARGET,
-    FPR_TARGET,
+from rewardlab.calibration.report import (
     CalibrationReport,
     GroupRecord,
-    Rate,
     RunRecord,
 )
 from rewardlab.errors import InvalidParameterError
-
-__all__ = [
-    "DETECTION_TARGET",
-    "FPR_TARGET",
-    "FULL_SEEDS",
-    "MECHANISMS",
-    "ROWS",
-    "SHAPED",
-    "CalibrationCase",
-    "CalibrationReport",
-    "GroupRecord",
-    "Rate",
-    "RunRecord",
-    "TrueRewardEnv",
-    "calibrate",
-    "default_cases",
-    "greedy_rollout",
-    "true_reward_env",
-]
 
 #: Seeds of the full suite (``benchmarks/calibration.py``); tests use other seeds.
 FULL_SEEDS = tuple(range(100))
@@ -291,7 +265,7 @@ def calibrate(
                         case.name,
                         case.group,
                         tuple(r.seed for r in part),
-                        {row: outcomes[row] for row in _GROUP_ROWS},
+                        {row: outcomes[row] for row in GROUP_ROWS},
                     )
                 )
         if progress is not None:
