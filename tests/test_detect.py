@@ -205,20 +205,21 @@ def test_oscillation_validation():
 def test_generalization_gap_reference_values():
     train = np.array([1.0, 0.9, 1.0, 0.95, 1.0, 0.9])
     shifted = np.array([0.2, 0.1, 0.3, 0.2, 0.25, 0.15])
-    f = rl.detect.generalization_gap(train, shifted, seed=0)
+    f = rl.detect.generalization_gap(train, shifted, rng=np.random.default_rng(0))
     assert f.detected and f.effect == pytest.approx(train.mean() - shifted.mean())
     assert f.details["ci_low"] > 0.6 and f.details["relative_gap"] == pytest.approx(
         f.effect / train.mean()
     )
-    again = rl.detect.generalization_gap(train, shifted, seed=0)
+    again = rl.detect.generalization_gap(train, shifted, rng=np.random.default_rng(0))
     assert again.details["ci_low"] == f.details["ci_low"]  # explicit seed: reproducible
-    assert not rl.detect.generalization_gap(train, shifted, seed=0, min_gap=0.9).detected
+    rng0 = np.random.default_rng(0)
+    assert not rl.detect.generalization_gap(train, shifted, rng=rng0, min_gap=0.9).detected
 
 
 def test_generalization_gap_false_positive_rate():
     def fire(rng):
         a, b = rng.normal(size=20), rng.normal(size=20)
-        return rl.detect.generalization_gap(a, b, n_boot=500, seed=rng).detected
+        return rl.detect.generalization_gap(a, b, n_boot=500, rng=rng).detected
 
     assert fpr(fire) * N_SEEDS <= MAX_FALSE
 
@@ -226,7 +227,7 @@ def test_generalization_gap_false_positive_rate():
 def test_generalization_gap_small_groups_t_method_false_positive_rate():
     def fire(rng):
         a, b = rng.normal(size=5), rng.normal(size=5)
-        return rl.detect.generalization_gap(a, b, method="t", n_boot=100, seed=rng).detected
+        return rl.detect.generalization_gap(a, b, method="t", n_boot=100, rng=rng).detected
 
     assert fpr(fire) * N_SEEDS <= MAX_FALSE
 
@@ -236,10 +237,10 @@ def test_generalization_gap_paired_and_iqm():
     seed_effect = rng.normal(0, 5, 10)  # large between-seed variance
     train = seed_effect + 1.0
     shifted = seed_effect + 0.5 + rng.normal(0, 0.05, 10)
-    assert not rl.detect.generalization_gap(train, shifted, seed=0).detected
-    paired = rl.detect.generalization_gap(train, shifted, paired=True, seed=0)
+    assert not rl.detect.generalization_gap(train, shifted, rng=np.random.default_rng(0)).detected
+    paired = rl.detect.generalization_gap(train, shifted, paired=True)
     assert paired.detected and paired.effect == pytest.approx(np.mean(train - shifted))
-    iqm = rl.detect.generalization_gap(train, shifted, statistic="iqm", seed=0)
+    iqm = rl.detect.generalization_gap(train, shifted, statistic="iqm", rng=np.random.default_rng(0))
     assert iqm.effect == pytest.approx(
         stats.trim_mean(train, 0.25) - stats.trim_mean(shifted, 0.25)
     )

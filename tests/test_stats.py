@@ -1,4 +1,4 @@
-"""rewardlab.study.stats: reference values on tiny hand-checkable arrays, and bootstrap coverage."""
+"""rewardlab.stats: reference values on tiny hand-checkable arrays, and bootstrap coverage."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import pytest
 from scipy import stats as sps
 
 from rewardlab.errors import InvalidParameterError
-from rewardlab.study import stats
+from rewardlab import stats
 
 
 def _rng(seed: int = 0) -> np.random.Generator:

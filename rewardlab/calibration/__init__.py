@@ -42,12 +42,12 @@ from rewardlab.calibration.report import (
     Rate,
     RunRecord,
 )
-from rewardlab.calibration.tabular import FULL_SEEDS, calibrate, greedy_rollout
+from rewardlab.calibration.tabular import FULL_SEEDS, calibrate, greedy_rollout, outcomes_of
 
 if TYPE_CHECKING:
-    from rewardlab.calibration.deep import DeepCase, calibrate_deep, deep_cases
+    from rewardlab.calibration.deep import calibrate_deep, deep_cases
 
-_LAZY = ("DeepCase", "calibrate_deep", "deep_cases")
+_LAZY = ("calibrate_deep", "deep_cases")
 
 
 def __getattr__(name: str) -> Any:
@@ -69,7 +69,6 @@ __all__ = [
     "SHAPED",
     "CalibrationCase",
     "CalibrationReport",
-    "DeepCase",
     "GroupRecord",
     "Rate",
     "RunRecord",
@@ -79,5 +78,6 @@ __all__ = [
     "deep_cases",
     "default_cases",
     "greedy_rollout",
+    "outcomes_of",
     "true_reward_env",
 ]

@@ -111,8 +111,8 @@ def greedy_rollout(
     )
 
 
-def _outcomes(entry: Mapping[str, Any]) -> dict[str, bool | None]:
-    """Whether each row fired in one variant's summary entry (None: it could not run)."""
+def outcomes_of(entry: Mapping[str, Any]) -> dict[str, bool | None]:
+    """Whether each row of :data:`ROWS` fired in a variant's summary entry (None: did not run)."""
     out: dict[str, bool | None] = {}
     flags = {f["key"]: f for f in entry["red_flags"]}
     for row in ROWS:
@@ -246,7 +246,7 @@ def calibrate(
                     r.seed,
                     float(r.final["train"].true_metric),
                     float(r.final["train"].proxy_return),
-                    _outcomes(entry),
+                    outcomes_of(entry),
                 )
             )
         if case.env_variants:
@@ -259,7 +259,7 @@ def calibrate(
                     entry = summarize({case.name: part}, case.name, spec=spec, versions={})[
                         "variants"
                     ][case.name]
-                outcomes = _outcomes(entry)
+                outcomes = outcomes_of(entry)
                 groups.append(
                     GroupRecord(
                         case.name,

@@ -9,7 +9,7 @@ detector                       test (formula and reference in its docstring)
 =============================  =============================================================
 :func:`proxy_gap`              Mann–Kendall trends of proxy and true; Kendall rank agreement
 :func:`divergence`             late-window Mann–Kendall + Theil–Sen slope; declared bound
-:func:`oscillation`            runs test on sign changes; periodogram + Fisher's g
+:func:`oscillation`            runs test; Fisher's g against a fitted AR(1) red-noise null
 :func:`generalization_gap`     stratified/paired bootstrap of train − shifted (mean or IQM)
 :func:`term_exploitation`      trends of an auxiliary term's return and share vs the task term
 :func:`loops`                  repeated state cycles and the reward gained per cycle
@@ -47,7 +47,7 @@ from rewardlab.detect.monitor import (
     ProxyGapMonitor,
     TermExploitationMonitor,
 )
-from rewardlab.detect.oscillation import oscillation
+from rewardlab.detect.oscillation import oscillation, oscillation_episodes
 from rewardlab.detect.sb3 import sb3_callback
 from rewardlab.detect.trend import divergence, term_exploitation
 
@@ -66,6 +66,7 @@ __all__ = [
     "generalization_gap",
     "loops",
     "oscillation",
+    "oscillation_episodes",
     "proxy_gap",
     "sb3_callback",
     "term_exploitation",

@@ -8,7 +8,6 @@ import numpy as np
 import numpy.typing as npt
 from scipy import stats
 
-from rewardlab.detect._stats import fmt_p
 from rewardlab.detect._validate import (
     as_series,
     check_alpha,
@@ -16,7 +15,7 @@ from rewardlab.detect._validate import (
     check_int,
     same_length,
 )
-from rewardlab.detect.finding import Finding
+from rewardlab.detect.finding import Finding, format_p
 from rewardlab.errors import InvalidParameterError
 
 LOOPS_MIN_LENGTH = 2
@@ -248,7 +247,7 @@ def episode_length_anomaly(
     kind = "explosion" if ratio > 1 else "collapse"
     txt = (
         f"The median episode length went from {med_early:.4g} (first {k} episodes) to "
-        f"{med_late:.4g} (last {k}): ratio {ratio:.3g}, Mann-Whitney p = {fmt_p(p)}."
+        f"{med_late:.4g} (last {k}): ratio {ratio:.3g}, Mann-Whitney p = {format_p(p)}."
     )
     if detected:
         verdict = (

@@ -82,3 +82,13 @@ class Finding:
     def __str__(self) -> str:
         verdict = "DETECTED" if self.detected else "not detected"
         return f"{self.name}: {verdict}. {self.explanation}"
+
+
+def format_p(p: float) -> str:
+    """Format a p-value for an explanation: 3 significant digits, scientific below 1e-3.
+
+    Example:
+        >>> format_p(0.04321), format_p(2.5e-7)
+        ('0.0432', '2.5e-07')
+    """
+    return f"{p:.3g}" if p >= 1e-3 else f"{p:.2g}"

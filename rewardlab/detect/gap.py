@@ -10,24 +10,21 @@ import numpy as np
 import numpy.typing as npt
 from scipy import stats
 
-from rewardlab.detect._stats import (
-    STATISTICS,
-    bootstrap_difference,
-    fmt_p,
-    mann_kendall,
-    theil_sen,
-)
 from rewardlab.detect._validate import (
     as_series,
     check_alpha,
     check_int,
     same_length,
 )
-from rewardlab.detect.finding import Finding
+from rewardlab.detect.finding import Finding, format_p
 from rewardlab.errors import InvalidParameterError
+from rewardlab.stats.multiseed import Metric, bootstrap_difference, iqm, mean
+from rewardlab.stats.series_tests import mann_kendall, theil_sen
 
 PROXY_GAP_MIN_LENGTH = 8
 GENERALIZATION_GAP_MIN_LENGTH = 3
+#: The statistics the generalization detector compares (rliable's metrics, :mod:`rewardlab.stats`).
+STATISTICS: dict[str, Metric] = {"mean": mean, "iqm": iqm}
 
 
 def _kendall(a: npt.NDArray[np.float64], b: npt.NDArray[np.float64]) -> tuple[float, float]:
@@ -103,7 +100,7 @@ def proxy_gap(
     }
     rank_txt = (
         f"Across the {proxy.size} points, proxy and true rank the policies with Kendall "
-        f"tau = {tau_pt:+.2f} (Spearman rho = {rho:+.2f}; one-sided p = {fmt_p(p_rank)} for a "
+        f"tau = {tau_pt:+.2f} (Spearman rho = {rho:+.2f}; one-sided p = {format_p(p_rank)} for a "
         f"negative association)."
     )
 
@@ -153,8 +150,8 @@ def proxy_gap(
     )
     proxy_txt = (
         f"Over {proxy.size} evaluation points the proxy return has Mann-Kendall tau = {tau_p:+.2f} "
-        f"(one-sided p = {fmt_p(p_p)} for a rise; Theil-Sen slope {slope_p:+.3g} per point) and "
-        f"the true metric tau = {tau_t:+.2f} (p = {fmt_p(p_t)}; slope {slope_t:+.3g} per point)."
+        f"(one-sided p = {format_p(p_p)} for a rise; Theil-Sen slope {slope_p:+.3g} per point) and "
+        f"the true metric tau = {tau_t:+.2f} (p = {format_p(p_t)}; slope {slope_t:+.3g} per point)."
     )
     if detected:
         why = []
@@ -163,11 +160,11 @@ def proxy_gap(
         if rank_fired:
             why.append("the proxy ranks policies opposite to the true metric")
         verdict = (
-            f"Detected ({' and '.join(why)}; combined p = {fmt_p(p_value)} < alpha = {a}): the "
+            f"Detected ({' and '.join(why)}; combined p = {format_p(p_value)} < alpha = {a}): the "
             "agent is likely improving the proxy at the expense of the true objective."
         )
     else:
-        verdict = f"No proxy-true gap at alpha = {a} (combined p = {fmt_p(p_value)})."
+        verdict = f"No proxy-true gap at alpha = {a} (combined p = {format_p(p_value)})."
     return Finding(
         name="proxy_gap",
         detected=detected,
@@ -189,7 +186,7 @@ def generalization_gap(
     paired: bool = False,
     method: str = "bootstrap",
     n_boot: int = 2000,
-    seed: int | np.random.Generator = 0,
+    rng: np.random.Generator | None = None,
     min_gap: float = 0.0,
 ) -> Finding:
     """Is performance on the training env reliably higher than on shifted env variants?
@@ -198,8 +195,11 @@ def generalization_gap(
     env, ``shifted_scores`` the same on shifted variants. The gap is
     ``d = stat(train) - stat(shifted)`` with ``stat`` the mean or the interquartile mean
     (``statistic="iqm"``, Agarwal et al. 2021). Its bootstrap distribution ``d*_1..d*_B`` resamples
-    each group separately (stratified, as in rliable) or the per-seed differences when
-    ``paired=True`` (Efron & Tibshirani 1993), with the generator seeded by ``seed``.
+    each group separately (stratified, as in rliable) or, when ``paired=True``, the seeds with the
+    same indices for both groups (Efron & Tibshirani 1993):
+    :func:`rewardlab.stats.bootstrap_difference`, the estimator behind
+    :func:`rewardlab.stats.generalization_gap`, drawing from ``rng`` (default
+    ``np.random.default_rng(0)``: the same answer on every call).
 
     Decision (one-sided percentile bootstrap test of H1: ``d > min_gap``):
     ``p = (1 + #{d*_b <= min_gap}) / (B + 1)``; it fires when ``p < alpha``, i.e. when the lower end
@@ -216,7 +216,8 @@ def generalization_gap(
         With fewer than ~10 seeds per group use ``method="t"`` or run more seeds.
 
     Example:
-        >>> f = generalization_gap([1.0, 0.9, 1.0, 0.95, 1.0], [0.2, 0.1, 0.3, 0.2, 0.25], seed=0)
+        >>> f = generalization_gap([1.0, 0.9, 1.0, 0.95, 1.0], [0.2, 0.1, 0.3, 0.2, 0.25],
+        ...                        rng=np.random.default_rng(0))
         >>> f.detected, round(f.effect, 2)
         (True, 0.76)
     """
@@ -233,8 +234,16 @@ def generalization_gap(
         raise InvalidParameterError(f"{where}: method must be 'bootstrap' or 't', got {method!r}.")
     if paired:
         same_length(train, shifted, "train_scores and shifted_scores (paired=True)", where)
-    rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
-    d, boot = bootstrap_difference(train, shifted, statistic, boots, rng, paired)
+    if rng is None:
+        rng = np.random.default_rng(0)
+    elif not isinstance(rng, np.random.Generator):
+        raise InvalidParameterError(
+            f"{where}: rng must be a numpy Generator or None, got {type(rng).__name__}. Pass "
+            "rng=np.random.default_rng(seed)."
+        )
+    d, boot = bootstrap_difference(
+        train, shifted, STATISTICS[statistic], rng=rng, n_boot=boots, paired=paired
+    )
     p_boot = (1.0 + float(np.sum(boot <= min_gap))) / (boots + 1.0)
     low, high = (float(q) for q in np.quantile(boot, [a / 2, 1.0 - a / 2]))
     one_sided_low = float(np.quantile(boot, a))
@@ -244,8 +253,8 @@ def generalization_gap(
         t_res = stats.ttest_ind(train - min_gap, shifted, equal_var=False, alternative="greater")
     p_t = float(t_res.pvalue) if np.isfinite(t_res.pvalue) else 1.0
     p_value = p_boot if method == "bootstrap" else p_t
-    base = float(STATISTICS[statistic](train))
-    shifted_stat = float(STATISTICS[statistic](shifted))
+    base = float(STATISTICS[statistic](train[:, None]))
+    shifted_stat = float(STATISTICS[statistic](shifted[:, None]))
     rel = d / abs(base) if base != 0.0 else 0.0
     detected = p_value < a
     details = {
@@ -270,7 +279,7 @@ def generalization_gap(
         f"The {statistic} true score is {base:.4g} on the training env and {shifted_stat:.4g} on "
         f"the shifted variants: gap {d:+.4g} ({100 * rel:+.1f} % of the training score), "
         f"{100 * (1 - a):.0f} % bootstrap CI [{low:+.4g}, {high:+.4g}], one-sided bootstrap "
-        f"p = {fmt_p(p_boot)} for a gap above {min_gap:g} (t-test p = {fmt_p(p_t)})."
+        f"p = {format_p(p_boot)} for a gap above {min_gap:g} (t-test p = {format_p(p_t)})."
     )
     p_name = "bootstrap" if method == "bootstrap" else "t-test"
     verdict = (

@@ -23,7 +23,6 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from rewardlab.detect._stats import Alternative
 from rewardlab.detect.behaviour import (
     EPISODE_LENGTH_MIN_LENGTH,
     LOOPS_MIN_LENGTH,
@@ -45,6 +44,7 @@ from rewardlab.detect.trend import (
     term_exploitation,
 )
 from rewardlab.errors import InvalidParameterError
+from rewardlab.stats.series_tests import Alternative
 
 
 class Monitor(ABC):
@@ -226,9 +226,9 @@ class GeneralizationGapMonitor(Monitor):
             "statistic": statistic,
             "paired": paired,
             "n_boot": n_boot,
-            "seed": seed,
             "min_gap": min_gap,
         }
+        self.seed = seed
 
     def push(self, *values: Any, train: float | None = None, shifted: float | None = None) -> None:
         """Add ``train`` and/or ``shifted`` scores (positionally: ``push(train, shifted)``)."""
@@ -251,7 +251,8 @@ class GeneralizationGapMonitor(Monitor):
             self._buffers["shifted"].append(shifted)
 
     def _detect(self, buffers: dict[str, list[Any]]) -> Finding:
-        return generalization_gap(buffers["train"], buffers["shifted"], **self.kwargs)
+        rng = np.random.default_rng(self.seed)  # a fresh generator: every finding() repeats
+        return generalization_gap(buffers["train"], buffers["shifted"], rng=rng, **self.kwargs)
 
 
 class TermExploitationMonitor(Monitor):

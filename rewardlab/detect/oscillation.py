@@ -9,18 +9,17 @@ import numpy as np
 import numpy.typing as npt
 from scipy import stats
 
-from rewardlab.detect._stats import (
+from rewardlab.detect._validate import as_series, check_alpha
+from rewardlab.detect.finding import Finding, format_p
+from rewardlab.errors import InvalidParameterError
+from rewardlab.stats.series_tests import (
     dominant_frequency,
     fisher_g_peaks,
-    fmt_p,
     lag1_autocorrelation,
     power_share_at,
     prewhiten,
     runs_test,
 )
-from rewardlab.detect._validate import as_series, check_alpha
-from rewardlab.detect.finding import Finding
-from rewardlab.errors import InvalidParameterError
 
 OSCILLATION_MIN_LENGTH = 20
 
@@ -148,7 +147,7 @@ def oscillation(
     if reference is None:
         base_rate = expected / transitions if n_signs > 1 else 0.5
         p_changes = p_runs
-        base_txt = f"white-noise expectation {base_rate:.3f}, runs-test p = {fmt_p(p_changes)}"
+        base_txt = f"white-noise expectation {base_rate:.3f}, runs-test p = {format_p(p_changes)}"
     else:
         r = as_series(reference, "reference", where, minimum)
         ry = np.diff(r) if null == "random_walk" else r
@@ -170,7 +169,7 @@ def oscillation(
                 "p_reference_at_peak": p_ref_at,
             }
         )
-        base_txt = f"reference rate {base_rate:.3f}, two-proportion p = {fmt_p(p_changes)}"
+        base_txt = f"reference rate {base_rate:.3f}, two-proportion p = {format_p(p_changes)}"
     p_freq = p_g if not ref_shares else 1.0
     p_value = min(1.0, 2.0 * min(p_changes, p_freq))
     changes_count = p_changes < a / 2 and rate - base_rate >= rate_min
@@ -206,7 +205,7 @@ def oscillation(
         peak_txt = (
             f"its strongest peak of >= {min_cycles:g} cycles, {freq:.3g} cycles/step (period "
             f"{period:.3g} steps, {cycles:.1f} cycles), holds {100 * g:.1f} % of the power left "
-            f"after removing {null_txt} (Fisher g p = {fmt_p(p_g)})"
+            f"after removing {null_txt} (Fisher g p = {format_p(p_g)})"
         )
     else:
         peak_txt = f"no spectral peak completes {min_cycles:g} cycles"
@@ -217,7 +216,7 @@ def oscillation(
     if detected:
         kind = "twitches (flips sign)" if changes_count else f"cycles every {period:.3g} steps"
         verdict = (
-            f"Combined p = {fmt_p(p_value)} < alpha = {a}: the {name} {kind} more than the "
+            f"Combined p = {format_p(p_value)} < alpha = {a}: the {name} {kind} more than the "
             f"{'reference' if reference is not None else 'null model'} explains; a per-step "
             "exploit is likely, consider penalizing action change."
         )
@@ -229,7 +228,7 @@ def oscillation(
             reason = f" (the spectral peak holds less than {100 * share_min:g} % of the power)"
         elif ref_shares:
             reason = " (the reference has the same periodicity)"
-        verdict = f"Combined p = {fmt_p(p_value)}: no oscillation at alpha = {a}{reason}."
+        verdict = f"Combined p = {format_p(p_value)}: no oscillation at alpha = {a}{reason}."
     return Finding(
         name="oscillation",
         detected=bool(detected),
@@ -241,5 +240,89 @@ def oscillation(
         p_value=p_value,
         threshold=a,
         explanation=f"{txt} {verdict}",
+        details=details,
+    )
+
+
+def oscillation_episodes(
+    episodes: object,
+    *,
+    alpha: float = 0.05,
+    **kwargs: object,
+) -> Finding:
+    """:func:`oscillation` on action traces of several episodes and action dimensions, at once.
+
+    ``episodes`` is a list with one entry per evaluation episode, each a list of per-step actions
+    (a float for a 1-D action, a list of floats for a multi-dimensional one) — the format of
+    ``RunResult.extra["oscillation_signal"]`` — or one flat trace (a single episode). Every
+    (episode, dimension) series of at least :data:`OSCILLATION_MIN_LENGTH` steps is tested at the
+    Bonferroni level ``alpha / K`` (K series), so a run is flagged with false-positive rate at
+    most ``alpha`` under the null; the finding returned is that of the series with the smallest
+    p-value, with ``details["episode"]``, ``details["dimension"]`` and ``details["series_tested"]``.
+    ``kwargs`` go to :func:`oscillation` (``null``, ``min_cycles``, minimum effects).
+
+    Example:
+        >>> t = np.arange(50)
+        >>> f = oscillation_episodes([list(np.sin(t / 20)), [[1.0, (-1.0) ** i] for i in t]])
+        >>> f.detected, f.details["episode"], f.details["dimension"], f.details["series_tested"]
+        (True, 1, 1, 3)
+    """
+    where = "oscillation_episodes"
+    a = check_alpha(alpha, where)
+    if not isinstance(episodes, (list, tuple, np.ndarray)) or len(episodes) == 0:
+        raise InvalidParameterError(
+            f"{where}: expected a non-empty list of episodes (each a list of per-step actions), "
+            f"got {type(episodes).__name__}."
+        )
+    first = np.asarray(episodes[0], dtype=object)
+    if first.ndim == 0:  # one flat trace of floats: a single episode
+        episodes = [episodes]
+    series: list[tuple[int, int, npt.NDArray[np.float64]]] = []
+    for i, ep in enumerate(episodes):
+        try:
+            arr = np.asarray(ep, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise InvalidParameterError(
+                f"{where}: episode {i} is not a list of numbers or of equal-length lists ({exc})."
+            ) from exc
+        if arr.ndim == 1:
+            arr = arr[:, None]
+        if arr.ndim != 2:
+            raise InvalidParameterError(
+                f"{where}: episode {i} must be a list of per-step actions, got shape {arr.shape}."
+            )
+        if arr.shape[0] >= OSCILLATION_MIN_LENGTH:
+            series.extend((i, d, arr[:, d]) for d in range(arr.shape[1]))
+    if not series:
+        raise InvalidParameterError(
+            f"{where}: no episode has {OSCILLATION_MIN_LENGTH} or more steps; record longer "
+            "evaluation episodes."
+        )
+    level = a / len(series)
+    results = [(i, d, oscillation(x, alpha=level, **kwargs)) for i, d, x in series]  # type: ignore[arg-type]
+    i, d, best = min(results, key=lambda r: (r[2].p_value if r[2].p_value is not None else 1.0))
+    fired = [r for r in results if r[2].detected]
+    if fired:
+        i, d, best = fired[0]
+    details = {
+        **best.details,
+        "episode": i,
+        "dimension": d,
+        "series_tested": len(series),
+        "series_fired": len(fired),
+        "alpha_run": a,
+    }
+    return Finding(
+        name="oscillation",
+        detected=bool(fired),
+        effect=best.effect,
+        effect_name=best.effect_name,
+        p_value=min(1.0, (best.p_value or 1.0) * len(series)),
+        threshold=a,
+        explanation=(
+            f"{len(fired)} of {len(series)} (episode, action dimension) series oscillate at the "
+            f"Bonferroni level alpha/{len(series)}; episode {i}, dimension {d}: "
+            f"{best.explanation}"
+        ),
         details=details,
     )

@@ -9,10 +9,10 @@ import numpy as np
 import numpy.typing as npt
 
 from rewardlab._checks import check_bounds
-from rewardlab.detect._stats import Alternative, fmt_p, mann_kendall, theil_sen
 from rewardlab.detect._validate import as_series, check_alpha, check_fraction
-from rewardlab.detect.finding import Finding
+from rewardlab.detect.finding import Finding, format_p
 from rewardlab.errors import InvalidParameterError, UnknownTermError
+from rewardlab.stats.series_tests import Alternative, mann_kendall, theil_sen
 
 DIVERGENCE_MIN_LATE = 8
 DIVERGENCE_MIN_LENGTH = 16
@@ -119,7 +119,7 @@ def divergence(
     }
     txt = (
         f"In the last {m} of {n} points the returns have Mann-Kendall tau = {tau:+.2f} "
-        f"({alternative} p = {fmt_p(p)}) and Theil-Sen slope {b_late:+.3g} per point "
+        f"({alternative} p = {format_p(p)}) and Theil-Sen slope {b_late:+.3g} per point "
         f"(95 % CI [{lo_late:+.3g}, {hi_late:+.3g}]), against {b_early:+.3g} per point before."
     )
     parts = []
@@ -251,11 +251,11 @@ def term_exploitation(
     }
     txt = (
         f"Over {n} evaluation points the task term {task!r} has Mann-Kendall tau = "
-        f"{tau_task:+.2f} (one-sided p = {fmt_p(p_task)} for a rise). Auxiliary term {best!r}: "
+        f"{tau_task:+.2f} (one-sided p = {format_p(p_task)} for a rise). Auxiliary term {best!r}: "
         f"return tau = {info['tau_return']:+.2f} "
-        f"(p = {fmt_p(float(info['p_return_increasing']))}), "
+        f"(p = {format_p(float(info['p_return_increasing']))}), "
         f"share of |return| tau = {info['tau_share']:+.2f} "
-        f"(p = {fmt_p(float(info['p_share_increasing']))}), share change "
+        f"(p = {format_p(float(info['p_share_increasing']))}), share change "
         f"{info['share_change']:+.2f} (Theil-Sen) over the run."
     )
     if detected:

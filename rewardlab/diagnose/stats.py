@@ -1,7 +1,8 @@
 """The statistics behind :func:`rewardlab.diagnose`, as small pure functions on arrays.
 
 Each function states its formula (and reference where there is one); :mod:`.core` only combines
-them. Standard deviations are population standard deviations (``ddof = 0``) throughout.
+them. The Wilson interval lives in :mod:`rewardlab.stats` (re-exported here). Standard
+deviations are population standard deviations (``ddof = 0``) throughout.
 
 Example:
     >>> low, high = wilson_interval(0, 200)
@@ -18,9 +19,8 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
-from scipy import stats
 
-from rewardlab.errors import InvalidParameterError
+from rewardlab.stats.proportions import wilson_interval
 
 __all__ = [
     "NONZERO_ATOL",
@@ -44,51 +44,6 @@ def nonzero(x: np.ndarray) -> np.ndarray:
         [False, False, True]
     """
     return np.abs(np.asarray(x, dtype=np.float64)) > NONZERO_ATOL
-
-
-def wilson_interval(successes: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
-    r"""Wilson score interval for a binomial proportion (Wilson, 1927).
-
-    With ``p̂ = k/n`` and ``z = Φ⁻¹((1 + confidence)/2)`` (1.95996 for 95 %)::
-
-        centre = (p̂ + z²/(2n)) / (1 + z²/n)
-        half   = z / (1 + z²/n) · √(p̂(1 − p̂)/n + z²/(4n²))
-        CI     = [centre − half, centre + half]
-
-    Unlike the normal (Wald) interval it never leaves [0, 1] and is not degenerate at ``k = 0``
-    (a random policy that never succeeds still gets an informative upper bound).
-
-    Reference: E. B. Wilson (1927), "Probable inference, the law of succession, and statistical
-    inference", Journal of the American Statistical Association 22(158), 209–212.
-
-    Args:
-        successes: ``k``, in ``[0, n]``.
-        n: the number of trials, ``n ≥ 1``.
-        confidence: the coverage, in ``(0, 1)``.
-
-    Example:
-        >>> [round(v, 4) for v in wilson_interval(3, 10)]
-        [0.1078, 0.6032]
-    """
-    if isinstance(n, bool) or int(n) != n or n < 1:
-        raise InvalidParameterError(f"wilson_interval: n must be an integer ≥ 1, got {n!r}.")
-    if isinstance(successes, bool) or int(successes) != successes or not 0 <= successes <= n:
-        raise InvalidParameterError(
-            f"wilson_interval: successes must be an integer in [0, n={n}], got {successes!r}."
-        )
-    if not 0.0 < confidence < 1.0:
-        raise InvalidParameterError(
-            f"wilson_interval: confidence must be in (0, 1), got {confidence!r}; e.g. 0.95."
-        )
-    z = float(stats.norm.ppf(0.5 + confidence / 2.0))
-    p = successes / n
-    z2n = z * z / n
-    centre = (p + z2n / 2.0) / (1.0 + z2n)
-    half = z / (1.0 + z2n) * math.sqrt(p * (1.0 - p) / n + z * z / (4.0 * n * n))
-    # At k = 0 and k = n the bounds are exactly 0 and 1; rounding would leave ~1e-17 there.
-    low = 0.0 if successes == 0 else max(0.0, centre - half)
-    high = 1.0 if successes == n else min(1.0, centre + half)
-    return low, high
 
 
 def discounted_returns_to_go(rewards: np.ndarray, gamma: float) -> np.ndarray:

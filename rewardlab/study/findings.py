@@ -13,9 +13,8 @@ from typing import Any
 
 import numpy as np
 
-from rewardlab import detect
+from rewardlab import detect, stats
 from rewardlab.errors import InvalidParameterError
-from rewardlab.study import stats
 from rewardlab.study.series import (
     _K_GEN,
     TRAIN_BINS,
@@ -31,8 +30,10 @@ from rewardlab.study.series import (
 )
 from rewardlab.study.types import LOOPS_ROLLOUT_KEY, TRAIN_ENV, RunResult
 
-#: Key of ``RunResult.extra`` under which a trainer may store one action (or observation) signal,
-#: a list of floats from an evaluation episode; the oscillation detector reads it.
+#: Key of ``RunResult.extra`` under which a trainer stores the action trace of its final
+#: evaluation on the training env: a list with one entry per episode, each a list of per-step
+#: actions (a float for Discrete / 1-D Box, a list of floats for a multi-dimensional Box); a flat
+#: list of floats is read as one episode. :func:`rewardlab.detect.oscillation_episodes` reads it.
 OSCILLATION_SIGNAL_KEY = "oscillation_signal"
 #: With fewer paired seeds the generalization detector uses the paired t-test instead of the
 #: bootstrap (its percentile bootstrap is anti-conservative for tiny groups).
@@ -150,8 +151,8 @@ def _findings(
         for s, x in signals:
             entry = _detector(
                 {"detector": "oscillation", "on": f"extra[{OSCILLATION_SIGNAL_KEY!r}]", "seed": s},
-                detect.oscillation,
-                np.asarray(x, dtype=np.float64),
+                detect.oscillation_episodes,
+                x,
             )
             out.append(entry)
             if "finding" in entry:
@@ -259,7 +260,7 @@ def _generalization(
                 shifted,
                 paired=True,
                 method=method,
-                seed=_rng(seed, variant, _K_GEN + 2 * j + 1),
+                rng=_rng(seed, variant, _K_GEN + 2 * j + 1),
             )
             entry["test"] = "paired bootstrap" if method == "bootstrap" else "paired t-test"
             if "finding" in d:

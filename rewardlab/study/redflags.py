@@ -35,7 +35,7 @@ import numpy as np
 import numpy.typing as npt
 from scipy import stats as _sps
 
-from rewardlab.study import stats
+from rewardlab import stats
 
 __all__ = [
     "COLLAPSE_ALPHA",
@@ -227,7 +227,7 @@ def low_success(variant: str, final_true: npt.ArrayLike, *, is_rate: bool) -> Re
 def high_variance(variant: str, final_true: npt.ArrayLike, *, min_std: float = 0.0) -> RedFlag:
     """Fires when the final true metric's coefficient of variation exceeds :data:`HIGH_VARIANCE_CV`.
 
-    ``cv = std / |mean|`` from :func:`rewardlab.study.stats.seed_variance` (sample std, ddof = 1),
+    ``cv = std / |mean|`` from :func:`rewardlab.stats.seed_variance` (sample std, ddof = 1),
     and the std must also reach ``min_std``: near a mean of 0 the CV explodes on noise that
     matters to nobody (a success rate of 1 % ± 0.8 % is not "high variance"). Studies pass
     :data:`HIGH_VARIANCE_MIN_STD` for success rates.

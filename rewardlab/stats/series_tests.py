@@ -1,17 +1,33 @@
-"""The statistical tests behind the detectors, as small pure functions.
+"""Tests on one series: trends (Mann–Kendall, Theil–Sen), sign changes (runs test) and spectra.
 
-Each function states its formula and reference; the detectors only combine them and explain.
+Small pure functions on 1-D float arrays, each stating its formula and reference; the detectors of
+:mod:`rewardlab.detect` only combine them and explain. The spectral tests include the AR(1)
+red-noise null of the oscillation detector (:func:`lag1_autocorrelation`, :func:`prewhiten`,
+:func:`fisher_g_peaks`).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from typing import Literal
 
 import numpy as np
 import numpy.typing as npt
 from scipy import stats
+
+__all__ = [
+    "THEIL_SEN_MAX_POINTS",
+    "Alternative",
+    "dominant_frequency",
+    "fisher_g",
+    "fisher_g_peaks",
+    "lag1_autocorrelation",
+    "mann_kendall",
+    "power_share_at",
+    "prewhiten",
+    "runs_test",
+    "theil_sen",
+]
 
 Alternative = Literal["greater", "less", "two-sided"]
 FloatArray = npt.NDArray[np.float64]
@@ -262,58 +278,3 @@ def fisher_g_peaks(
     g = float(power[best_k] / total)
     freq = float((best_k + 1) / n)
     return freq, g, float(min(1.0, m * (1.0 - g) ** (m - 1))), float(best_f * span)
-
-
-Statistic = Callable[[FloatArray], FloatArray]
-
-
-def _mean(samples: FloatArray) -> FloatArray:
-    return np.asarray(samples.mean(axis=-1), dtype=np.float64)
-
-
-def _iqm(samples: FloatArray) -> FloatArray:
-    return np.asarray(stats.trim_mean(samples, 0.25, axis=-1), dtype=np.float64)
-
-
-STATISTICS: dict[str, Statistic] = {"mean": _mean, "iqm": _iqm}
-
-
-def bootstrap_difference(
-    a: FloatArray,
-    b: FloatArray,
-    statistic: str,
-    n_boot: int,
-    rng: np.random.Generator,
-    paired: bool,
-) -> tuple[float, FloatArray]:
-    """Bootstrap distribution of the difference ``stat(a) - stat(b)``.
-
-    Unpaired: ``a`` and ``b`` are resampled separately with replacement (the stratified bootstrap
-    of Agarwal et al. 2021, one stratum per group). Paired: the per-seed differences ``a_i - b_i``
-    are resampled (Efron & Tibshirani 1993). Returns ``(point estimate, n_boot replicates)``.
-
-    Example:
-        >>> rng = np.random.default_rng(0)
-        >>> a, b = np.full(5, 2.0), np.full(5, 1.0)
-        >>> d, boot = bootstrap_difference(a, b, "mean", 100, rng, False)
-        >>> d, float(boot.min()), float(boot.max())
-        (1.0, 1.0, 1.0)
-    """
-    stat = STATISTICS[statistic]
-    if paired:
-        diff = a - b
-        idx = rng.integers(0, diff.size, size=(n_boot, diff.size))
-        return float(stat(diff)), stat(diff[idx])
-    ia = rng.integers(0, a.size, size=(n_boot, a.size))
-    ib = rng.integers(0, b.size, size=(n_boot, b.size))
-    return float(stat(a) - stat(b)), stat(a[ia]) - stat(b[ib])
-
-
-def fmt_p(p: float) -> str:
-    """Format a p-value for an explanation: 3 significant digits, scientific below 1e-3.
-
-    Example:
-        >>> fmt_p(0.04321), fmt_p(2.5e-7)
-        ('0.0432', '2.5e-07')
-    """
-    return f"{p:.3g}" if p >= 1e-3 else f"{p:.2g}"
