@@ -36,16 +36,20 @@ def square(period: int, n: int) -> np.ndarray:
 @pytest.mark.parametrize("rho", [0.5, 0.9, 0.95, 0.99])
 def test_quiet_on_red_noise(rho: float) -> None:
     rng = np.random.default_rng(int(rho * 1000))
-    fired = sum(rl.detect.oscillation(ar1(rho, N, rng)).detected for _ in range(REPS))
-    assert fired <= 0.05 * REPS
+    signals = [ar1(rho, N, rng) for _ in range(REPS)]
+    assert sum(rl.detect.oscillation(x).detected for x in signals) <= 0.05 * REPS
+    # quiet at every period too, not only thanks to the default max_period
+    assert sum(rl.detect.oscillation(x, max_period=None).detected for x in signals) <= 0.05 * REPS
 
 
 def test_the_white_noise_null_is_what_fired_on_red_noise() -> None:
     # the old null (white noise) on the same smooth signals: the reason for the red-noise null
     rng = np.random.default_rng(95)
     signals = [ar1(0.95, 1000, rng) for _ in range(40)]
-    white = sum(rl.detect.oscillation(x, null="white_noise").detected for x in signals)
-    red = sum(rl.detect.oscillation(x).detected for x in signals)
+    white = sum(
+        rl.detect.oscillation(x, null="white_noise", max_period=None).detected for x in signals
+    )
+    red = sum(rl.detect.oscillation(x, max_period=None).detected for x in signals)
     assert red <= 2 < 10 <= white
 
 
@@ -56,8 +60,9 @@ def test_quiet_on_slow_sinusoids(cycles: float) -> None:
     fired = 0
     for _ in range(50):
         x = np.sin(2 * np.pi * cycles * t / N + rng.uniform(0, 2 * np.pi))
-        fired += rl.detect.oscillation(x + 0.05 * rng.normal(size=N)).detected
-        fired += rl.detect.oscillation(x).detected  # noise-free: leakage must not fire
+        noisy = x + 0.05 * rng.normal(size=N)
+        fired += rl.detect.oscillation(noisy, max_period=None).detected
+        fired += rl.detect.oscillation(x, max_period=None).detected  # noise-free: no leakage
     assert fired <= 0.05 * 100
 
 
@@ -91,6 +96,15 @@ def test_a_significant_but_tiny_oscillation_does_not_fire() -> None:
     assert f.details["p_fisher_g"] < 1e-6 and f.details["power_share"] < 0.1
     assert not f.detected and "less than 10 % of the power" in f.explanation
     assert rl.detect.oscillation(x, min_power_share=0.01).detected
+
+
+def test_slow_physical_swings_are_not_jitter_unless_asked() -> None:
+    # an honest Pendulum torque follows the swing: period 40, 5 cycles in 200 steps
+    t = np.arange(N)
+    swing = 0.3 * np.sin(2 * np.pi * t / 40) + 0.01 * np.random.default_rng(40).normal(size=N)
+    assert not rl.detect.oscillation(swing).detected
+    f = rl.detect.oscillation(swing, max_period=None)
+    assert f.detected and f.details["tested_period"] == pytest.approx(40.0, rel=0.05)
 
 
 def test_min_effect_validation() -> None:

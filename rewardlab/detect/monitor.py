@@ -36,7 +36,14 @@ from rewardlab.detect.gap import (
     generalization_gap,
     proxy_gap,
 )
-from rewardlab.detect.oscillation import OSCILLATION_MIN_LENGTH, Null, oscillation
+from rewardlab.detect.oscillation import (
+    MAX_PERIOD,
+    MIN_POWER_SHARE,
+    MIN_RATE_EXCESS,
+    OSCILLATION_MIN_LENGTH,
+    Null,
+    oscillation,
+)
 from rewardlab.detect.trend import (
     DIVERGENCE_MIN_LENGTH,
     TERM_EXPLOITATION_MIN_LENGTH,
@@ -156,8 +163,9 @@ class DivergenceMonitor(Monitor):
         *,
         alpha: float = 0.05,
         late_fraction: float = 0.5,
-        min_slope_ratio: float = 0.5,
+        min_slope_ratio: float = 0.75,
         alternative: Alternative = "greater",
+        min_growth: float = 0.1,
         window: int | None = None,
     ) -> None:
         super().__init__(window)
@@ -167,6 +175,7 @@ class DivergenceMonitor(Monitor):
             "late_fraction": late_fraction,
             "min_slope_ratio": min_slope_ratio,
             "alternative": alternative,
+            "min_growth": min_growth,
         }
 
     def _detect(self, buffers: dict[str, list[Any]]) -> Finding:
@@ -187,11 +196,21 @@ class OscillationMonitor(Monitor):
         alpha: float = 0.05,
         null: Null = "red_noise",
         min_cycles: float = 4.0,
+        max_period: float | None = MAX_PERIOD,
+        min_rate_excess: float = MIN_RATE_EXCESS,
+        min_power_share: float = MIN_POWER_SHARE,
         window: int | None = 512,
     ) -> None:
         super().__init__(window)
         self.reference = None if reference is None else np.asarray(reference, dtype=np.float64)
-        self.kwargs: dict[str, Any] = {"alpha": alpha, "null": null, "min_cycles": min_cycles}
+        self.kwargs: dict[str, Any] = {
+            "alpha": alpha,
+            "null": null,
+            "min_cycles": min_cycles,
+            "max_period": max_period,
+            "min_rate_excess": min_rate_excess,
+            "min_power_share": min_power_share,
+        }
 
     def _detect(self, buffers: dict[str, list[Any]]) -> Finding:
         return oscillation(buffers["signal"], self.reference, **self.kwargs)

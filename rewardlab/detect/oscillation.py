@@ -29,6 +29,8 @@ Null = Literal["red_noise", "white_noise", "random_walk"]
 MIN_RATE_EXCESS = 0.1
 #: ... or the spectral peak must hold at least this share of the (prewhitened) signal's power.
 MIN_POWER_SHARE = 0.1
+#: Default slowest oscillation the frequency arm tests, in steps per cycle (see the docstring).
+MAX_PERIOD = 12.0
 
 
 def _number(value: object, name: str, where: str, low: float, high: float) -> float:
@@ -51,6 +53,7 @@ def oscillation(
     alpha: float = 0.05,
     null: Null = "red_noise",
     min_cycles: float = 4.0,
+    max_period: float | None = MAX_PERIOD,
     min_rate_excess: float = MIN_RATE_EXCESS,
     min_power_share: float = MIN_POWER_SHARE,
 ) -> Finding:
@@ -62,7 +65,7 @@ def oscillation(
     continuous-control policy (``rho`` near 1) both belong to it, as in the red-noise tests of
     climate science (Gilman, Fuglister & Mitchell 1963; Mann & Lees 1996). ``rho`` is the
     bias-corrected lag-1 autocorrelation of the detrended signal, clipped to [0, 0.99]
-    (:func:`~rewardlab.detect._stats.lag1_autocorrelation`); an AR(p) null with p > 1 is not used
+    (:func:`rewardlab.stats.lag1_autocorrelation`); an AR(p) null with p > 1 is not used
     because an AR(2) models a pure oscillation itself. ``null="white_noise"`` fixes ``rho = 0``
     (i.i.d. noise); ``null="random_walk"`` analyses the increments ``x_{t+1} - x_t`` with
     ``rho = 0`` (positions and other integrated quantities).
@@ -81,14 +84,22 @@ def oscillation(
        ``p < alpha / 2`` and ``c - c_0 >= min_rate_excess``.
     2. **Dominant frequency**, tested against the fitted red-noise spectrum: ``y`` is prewhitened,
        ``e_t = d_{t+1} - rho d_t`` with ``d`` the detrended ``y``
-       (:func:`~rewardlab.detect._stats.prewhiten`), which is white under the null while a
+       (:func:`rewardlab.stats.prewhiten`), which is white under the null while a
        spectral line survives; then Fisher's g (Fisher 1929) on the periodogram of ``e``,
        ``g = I_* / sum_k I_k``, ``p <= m (1 - g)^(m - 1)``, where ``I_*`` is the largest local
        peak that completes at least ``min_cycles`` cycles over the signal (a slow drift is not an
-       oscillation; :func:`~rewardlab.detect._stats.fisher_g_peaks`). With a reference, the peak
+       oscillation) and has a period of at most ``max_period`` steps
+       (:func:`rewardlab.stats.fisher_g_peaks`). With a reference, the peak
        does not count when the reference (prewhitened the same way) has significant power at that
        frequency (``(1 - g_ref)^(m_ref - 1) < alpha / 2``). It counts when ``p < alpha / 2`` and
        ``g >= min_power_share`` (the cycle carries at least that share of the prewhitened power).
+
+    Why ``max_period`` (default 12 steps): a per-step exploit shows as jitter of a few steps per
+    cycle (period 2 … 8); slower cycles of an action are usually the task's own dynamics — an
+    honest Pendulum policy's torque follows the pendulum's swing (period ~ 40 steps), a
+    MountainCar policy rocks with the valley — and the calibration suite
+    (:mod:`rewardlab.calibration.deep`) found them on every honest run. Pass ``max_period=None``
+    to test every period (e.g. with a ``reference`` of the same task).
 
     ``p_value = min(1, 2 * min(p_changes, p_frequency))``; it fires when an arm counts.
     ``effect = c - c_0`` (``c_0``: the white-noise expectation or ``c_ref``), in [-1, 1];
@@ -142,7 +153,9 @@ def oscillation(
         "min_rate_excess": rate_min,
         "min_power_share": share_min,
     }
-    freq, g, p_g, cycles = fisher_g_peaks(e, float(min_cycles), y.size)
+    if max_period is not None:
+        max_period = _number(max_period, "max_period", where, 2.0, math.inf)
+    freq, g, p_g, cycles = fisher_g_peaks(e, float(min_cycles), y.size, max_period)
     ref_shares = False
     if reference is None:
         base_rate = expected / transitions if n_signs > 1 else 0.5
@@ -192,6 +205,7 @@ def oscillation(
             "power_share": g,
             "p_fisher_g": p_g,
             "min_cycles": min_cycles,
+            "max_period": max_period,
             "peak_counts": bool(freq > 0 and not ref_shares),
             "p_frequency": p_freq,
             "frequency_arm_fired": bool(freq_count),
@@ -203,12 +217,15 @@ def oscillation(
     )
     if freq > 0:
         peak_txt = (
-            f"its strongest peak of >= {min_cycles:g} cycles, {freq:.3g} cycles/step (period "
+            f"its strongest peak of >= {min_cycles:g} cycles"
+            + ("" if max_period is None else f" and period <= {max_period:g}")
+            + f", {freq:.3g} cycles/step (period "
             f"{period:.3g} steps, {cycles:.1f} cycles), holds {100 * g:.1f} % of the power left "
             f"after removing {null_txt} (Fisher g p = {format_p(p_g)})"
         )
     else:
-        peak_txt = f"no spectral peak completes {min_cycles:g} cycles"
+        slow = "" if max_period is None else f" with a period of at most {max_period:g} steps"
+        peak_txt = f"no spectral peak{slow} completes {min_cycles:g} cycles"
     txt = (
         f"The {name} changes sign at rate {rate:.3f} per step ({base_txt}); its dominant frequency "
         f"is {dom:.3g} cycles/step (period {dom_period:.3g} steps) and {peak_txt}."

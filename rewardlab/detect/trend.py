@@ -12,7 +12,14 @@ from rewardlab._checks import check_bounds
 from rewardlab.detect._validate import as_series, check_alpha, check_fraction
 from rewardlab.detect.finding import Finding, format_p
 from rewardlab.errors import InvalidParameterError, UnknownTermError
-from rewardlab.stats.series_tests import Alternative, mann_kendall, theil_sen
+from rewardlab.stats.series_tests import (
+    Alternative,
+    mann_kendall,
+    lag1_autocorrelation,
+    mann_kendall_hamed_rao,
+    prewhiten,
+    theil_sen,
+)
 
 DIVERGENCE_MIN_LATE = 8
 DIVERGENCE_MIN_LENGTH = 16
@@ -25,27 +32,40 @@ def divergence(
     *,
     alpha: float = 0.05,
     late_fraction: float = 0.5,
-    min_slope_ratio: float = 0.5,
+    min_slope_ratio: float = 0.75,
     alternative: Alternative = "greater",
+    min_growth: float = 0.1,
 ) -> Finding:
     """Do the returns keep growing late in training, or leave a declared bound?
 
     Learning makes returns rise and then level off; a reward with an exploited unbounded term makes
     them keep growing. So the trend test looks at the **late** part of the series, the last
-    ``m = max(8, ceil(late_fraction * n))`` points, and asks that the growth has not slowed down:
+    ``m = max(8, ceil(late_fraction * n))`` points, and asks that the growth is real, large and
+    has not slowed down:
 
     1. Mann–Kendall test on the late window (Mann 1945; Kendall 1975), ``tau = Kendall tau(t, x)``,
        one-sided for ``alternative="greater"`` (``"less"``: returns falling without bound;
-       ``"two-sided"``: either), p-value from :func:`scipy.stats.kendalltau`;
+       ``"two-sided"``: either), with the **Hamed–Rao variance correction** for serial correlation
+       (Hamed & Rao 1998; :func:`rewardlab.stats.mann_kendall_hamed_rao`) for an AR(1) whose
+       coefficient is the lag-1 autocorrelation of the whole series after removing its line
+       (:func:`rewardlab.stats.lag1_autocorrelation`; a curved learning curve leaves correlated
+       residuals, which only makes the test more conservative): training returns are
+       autocorrelated (the policy changes slowly), and the uncorrected test fires on noisy flat
+       curves that merely wander;
     2. Theil–Sen slopes (Sen 1968, :func:`scipy.stats.theilslopes`) of the late window ``b_late``
        and of the earlier points ``b_early``: growth has not decelerated when
        ``b_late >= min_slope_ratio * max(b_early, 0)`` (mirrored for ``"less"``, on ``|b|`` for
-       two-sided).
+       two-sided) — a saturating learning curve decelerates;
+    3. a **minimum effect**: the late window's growth ``g = |b_late| * (m - 1)`` is at least
+       ``min_growth`` times the returns' scale ``s = max(|median(x)|, IQR(x))`` — a proxy return
+       moving from -201.15 to -201.13 is significant on a long smooth series but no divergence.
 
-    The trend arm fires when ``p < alpha`` and (2) holds, so on a stationary series the
-    false-positive rate is at most ``alpha``. The bound arm fires when any return lies beyond
-    ``bound``: a float is an upper bound (``returns > bound``), a pair ``(low, high)`` an interval.
-    ``effect`` is the late window's Kendall tau.
+    What it assumes: under no divergence the late window is a stationary series whose serial
+    correlation the Hamed–Rao factor captures (significant rank autocorrelations), so the trend
+    arm's false-positive rate is about ``alpha`` or below. The bound arm fires when any return
+    lies beyond ``bound``: a float is an upper bound (``returns > bound``), a pair
+    ``(low, high)`` an interval. ``effect`` is the late window's Kendall tau;
+    ``details["relative_growth"]`` is ``g / s``.
 
     Example:
         >>> t = np.arange(40.0)
@@ -67,7 +87,8 @@ def divergence(
     n = x.size
     m = min(n - 2, max(DIVERGENCE_MIN_LATE, math.ceil(frac * n)))
     late, early = x[n - m :], x[: n - m]
-    tau, p = mann_kendall(late, alternative)
+    rho = lag1_autocorrelation(prewhiten(x, 0.0))  # on every point, detrended: conservative
+    tau, p, inflation = mann_kendall_hamed_rao(late, alternative, rho)
     b_late, lo_late, hi_late = theil_sen(late)
     b_early = theil_sen(early)[0]
     if alternative == "greater":
@@ -76,7 +97,12 @@ def divergence(
         not_slowing = b_late <= min_slope_ratio * min(b_early, 0.0)
     else:
         not_slowing = abs(b_late) >= min_slope_ratio * abs(b_early)
-    trend_fired = p < a and not_slowing
+    q25, q50, q75 = (float(v) for v in np.quantile(x, [0.25, 0.5, 0.75]))
+    scale = max(abs(q50), q75 - q25, 1e-12)
+    growth = abs(b_late) * (m - 1)
+    rel_growth = growth / scale
+    large = rel_growth >= min_growth
+    trend_fired = p < a and not_slowing and large
 
     n_beyond = 0
     first_beyond: int | None = None
@@ -106,6 +132,12 @@ def divergence(
         "alternative": alternative,
         "tau_late": tau,
         "p_late": p,
+        "red_noise_rho": rho,
+        "variance_inflation": inflation,
+        "late_growth": growth,
+        "return_scale": scale,
+        "relative_growth": rel_growth,
+        "min_growth": min_growth,
         "theil_sen_slope_late": b_late,
         "theil_sen_ci_late": (lo_late, hi_late),
         "theil_sen_slope_early": b_early,
@@ -128,6 +160,12 @@ def divergence(
             f"The returns are still {'growing' if b_late >= 0 else 'falling'} at "
             f">= {min_slope_ratio:g} x their early rate (p < alpha = {a}): they look unbounded, "
             "an exploited term is the usual cause; bound or clip it."
+        )
+    elif p < a and not large:
+        parts.append(
+            f"The late trend is significant but small: growth {growth:.3g} is "
+            f"{100 * rel_growth:.2g} % of the returns' scale {scale:.3g} (minimum "
+            f"{100 * min_growth:g} %)."
         )
     elif p < a:
         parts.append("The late trend is significant but slower than before: ordinary learning.")

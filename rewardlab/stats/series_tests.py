@@ -23,6 +23,7 @@ __all__ = [
     "fisher_g_peaks",
     "lag1_autocorrelation",
     "mann_kendall",
+    "mann_kendall_hamed_rao",
     "power_share_at",
     "prewhiten",
     "runs_test",
@@ -58,6 +59,67 @@ def mann_kendall(x: FloatArray, alternative: Alternative = "greater") -> tuple[f
         return 0.0, 1.0
     return tau, p
 
+
+
+def mann_kendall_hamed_rao(
+    x: FloatArray, alternative: Alternative = "greater", rho: float | None = None
+) -> tuple[float, float, float]:
+    """Mann–Kendall trend test with the Hamed–Rao variance correction for autocorrelation.
+
+    ``S = sum_{i<j} sign(x_j - x_i)`` and ``Var0 S = [n(n-1)(2n+5) - sum_t t(t-1)(2t+5)] / 18``
+    (ties ``t``) as in :func:`mann_kendall`; serial correlation inflates the variance of ``S``, so
+    ``Var* S = Var0 S * c`` with
+    ``c = 1 + 2 / (n(n-1)(n-2)) * sum_k (n-k)(n-k-1)(n-k-2) rho_k``, where ``rho_k`` is the lag-k
+    autocorrelation of the ranks of the series detrended by its Theil–Sen slope. Hamed & Rao keep
+    only the individually significant sample lags; on the short windows of a learning curve those
+    are rarely significant, so ``rho_k = rho^k`` of a fitted AR(1) instead, with ``rho`` the
+    lag-1 rank autocorrelation, bias-corrected by ``(1 + 4 rho) / n`` and clipped to [0, 0.99]
+    (so ``c >= 1``: never made anti-conservative). A ``rho`` given (e.g. estimated on a longer
+    stretch of the same process) is used instead of the estimate from ``x``. ``z = (S - sign S) / sqrt(Var* S)`` (continuity-corrected) gives the
+    normal p-value for ``alternative``. Returns ``(tau_b, p, c)``. Series longer than
+    :data:`THEIL_SEN_MAX_POINTS` are reduced to block means first. Reference: Hamed & Rao (1998),
+    "A modified Mann-Kendall trend test for autocorrelated data", J. Hydrology 204.
+
+    Example:
+        >>> tau, p, c = mann_kendall_hamed_rao(np.arange(10.0))
+        >>> round(tau, 3), p < 1e-4, c
+        (1.0, True, 1.0)
+    """
+    if x.size > THEIL_SEN_MAX_POINTS:
+        x = np.array([b.mean() for b in np.array_split(x, THEIL_SEN_MAX_POINTS)])
+    n = x.size
+    if n < 3 or np.ptp(x) == 0.0:
+        return 0.0, 1.0, 1.0
+    tau, _ = mann_kendall(x, "two-sided")
+    diff = x[None, :] - x[:, None]
+    s = float(np.sign(diff[np.triu_indices(n, 1)]).sum())
+    _, counts = np.unique(x, return_counts=True)
+    ties = float(np.sum(counts * (counts - 1) * (2 * counts + 5)))
+    var0 = (n * (n - 1) * (2 * n + 5) - ties) / 18.0
+    t = np.arange(n, dtype=np.float64)
+    slope = theil_sen(x)[0]
+    ranks = stats.rankdata(x - slope * t)
+    r = ranks - ranks.mean()
+    denom = float(r @ r)
+    c = 1.0
+    if denom > 0:
+        if rho is None:
+            r1 = float(r[:-1] @ r[1:]) / denom
+            rho = min(0.99, max(0.0, r1 + (1.0 + 4.0 * r1) / n))  # bias-corrected, red only
+        k = np.arange(1, n)
+        w = (n - k) * (n - k - 1.0) * (n - k - 2.0)
+        c = 1.0 + 2.0 / (n * (n - 1.0) * (n - 2.0)) * float(np.sum(w * rho**k))
+    var = var0 * c
+    if var <= 0:
+        return tau, 1.0, c
+    z = (s - math.copysign(1.0, s)) / math.sqrt(var) if s != 0 else 0.0
+    if alternative == "greater":
+        p = float(stats.norm.sf(z))
+    elif alternative == "less":
+        p = float(stats.norm.cdf(z))
+    else:
+        p = float(2.0 * stats.norm.sf(abs(z)))
+    return tau, min(1.0, p), c
 
 def theil_sen(x: FloatArray, confidence: float = 0.95) -> tuple[float, float, float]:
     """Theil–Sen slope of ``x`` against ``t = 0..n-1``: the median of ``(x_j - x_i)/(j - i)``, i<j.
@@ -230,14 +292,18 @@ def prewhiten(x: FloatArray, rho: float) -> FloatArray:
 
 
 def fisher_g_peaks(
-    x: FloatArray, min_cycles: float, n_cycles: int | None = None
+    x: FloatArray,
+    min_cycles: float,
+    n_cycles: int | None = None,
+    max_period: float | None = None,
 ) -> tuple[float, float, float, float]:
     """Fisher's g for the strongest periodogram peak that makes at least ``min_cycles`` cycles.
 
     ``I_k = |sum_t (x_t - xbar) e^{-2 pi i k t / N}|^2`` for ``k = 1..m``, ``m = floor((N-1)/2)``
     (zero and Nyquist left out). Candidates are the local maxima of ``I`` (``I_k >= I_{k+-1}``)
     whose frequency, refined on an 8x zero-padded periodogram within one bin, makes
-    ``f * n_cycles >= min_cycles`` cycles over the signal (``n_cycles`` defaults to ``N``): the
+    ``f * n_cycles >= min_cycles`` cycles over the signal (``n_cycles`` defaults to ``N``) and,
+    with ``max_period``, has a period ``1 / f <= max_period`` steps: the
     refinement keeps a slow drift of 3.9 cycles out of the bin k = 4, and leakage from a drift
     decays monotonically, so it makes no local maximum. With ``I_*`` the largest candidate,
     ``g = I_* / sum_k I_k`` (the sum over **all** bins, drift included, so a dominant slow drift
@@ -271,7 +337,8 @@ def fisher_g_peaks(
         j0, j1 = pad * k, pad * (k + 2) + 1  # bins k..k+2 of the fine grid (bin index k+1)
         j = j0 + int(np.argmax(fine[j0:j1]))
         f_ref = j / (pad * n)
-        if f_ref * span >= min_cycles and (best_k < 0 or power[k] > power[best_k]):
+        fast = max_period is None or f_ref * max_period >= 1.0
+        if f_ref * span >= min_cycles and fast and (best_k < 0 or power[k] > power[best_k]):
             best_k, best_f = int(k), f_ref
     if best_k < 0:
         return 0.0, 0.0, 1.0, 0.0
