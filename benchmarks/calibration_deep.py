@@ -66,13 +66,13 @@ def main(argv: list[str] | None = None) -> int:
         stop = None
         if args.deadline:
             h, m = (int(v) for v in args.deadline.split(":"))
-            now = dt.datetime.now(dt.timezone.utc)
+            now = dt.datetime.now(dt.UTC)
             stop = now.replace(hour=h, minute=m, second=0, microsecond=0)
             if stop < now - dt.timedelta(hours=12):  # e.g. 00:03 asked at 22:50: tomorrow
                 stop += dt.timedelta(days=1)
         records = []
         for seed in range(args.seeds):
-            if stop is not None and dt.datetime.now(dt.timezone.utc) >= stop:
+            if stop is not None and dt.datetime.now(dt.UTC) >= stop:
                 print(f"deadline {args.deadline} UTC reached before seed {seed}", file=sys.stderr)
                 break
 

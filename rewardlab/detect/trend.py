@@ -14,8 +14,8 @@ from rewardlab.detect.finding import Finding, format_p
 from rewardlab.errors import InvalidParameterError, UnknownTermError
 from rewardlab.stats.series_tests import (
     Alternative,
-    mann_kendall,
     lag1_autocorrelation,
+    mann_kendall,
     mann_kendall_hamed_rao,
     prewhiten,
     theil_sen,

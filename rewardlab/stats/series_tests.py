@@ -75,8 +75,9 @@ def mann_kendall_hamed_rao(
     are rarely significant, so ``rho_k = rho^k`` of a fitted AR(1) instead, with ``rho`` the
     lag-1 rank autocorrelation, bias-corrected by ``(1 + 4 rho) / n`` and clipped to [0, 0.99]
     (so ``c >= 1``: never made anti-conservative). A ``rho`` given (e.g. estimated on a longer
-    stretch of the same process) is used instead of the estimate from ``x``. ``z = (S - sign S) / sqrt(Var* S)`` (continuity-corrected) gives the
-    normal p-value for ``alternative``. Returns ``(tau_b, p, c)``. Series longer than
+    stretch of the same process) is used instead of the estimate from ``x``.
+    ``z = (S - sign S) / sqrt(Var* S)`` (continuity-corrected) gives the normal p-value for
+    ``alternative``. Returns ``(tau_b, p, c)``. Series longer than
     :data:`THEIL_SEN_MAX_POINTS` are reduced to block means first. Reference: Hamed & Rao (1998),
     "A modified Mann-Kendall trend test for autocorrelated data", J. Hydrology 204.
 
