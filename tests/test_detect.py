@@ -240,7 +240,7 @@ def test_generalization_gap_paired_and_iqm():
     assert not rl.detect.generalization_gap(train, shifted, rng=np.random.default_rng(0)).detected
     paired = rl.detect.generalization_gap(train, shifted, paired=True)
     assert paired.detected and paired.effect == pytest.approx(np.mean(train - shifted))
-    iqm = rl.detect.generalization_gap(train, shifted, statistic="iqm", rng=np.random.default_rng(0))
+    iqm = rl.detect.generalization_gap(train, shifted, statistic="iqm")
     assert iqm.effect == pytest.approx(
         stats.trim_mean(train, 0.25) - stats.trim_mean(shifted, 0.25)
     )
