@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from scipy import stats as sps
 
-from rewardlab.errors import InvalidParameterError
 from rewardlab import stats
+from rewardlab.errors import InvalidParameterError
 
 
 def _rng(seed: int = 0) -> np.random.Generator:
