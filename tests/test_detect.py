@@ -265,7 +265,7 @@ def test_term_exploitation_growing_bonus_with_flat_task_fires():
     assert (
         f.detected and f.details["term"] == "progress" and f.details["fired_terms"] == ["progress"]
     )
-    assert f.effect > 0.4  # share of |return| grew by > 40 points over the run
+    assert f.effect > 0.4  # the bonus grew by > 40 % of the late return over the run
 
 
 def test_term_exploitation_dominance_alone_does_not_fire():

@@ -198,23 +198,35 @@ def term_exploitation(
     task: str = "task",
     *,
     alpha: float = 0.05,
+    min_effect: float = 0.1,
 ) -> Finding:
-    """Does an auxiliary term's share of the return grow while the task term does not?
+    """Does the agent collect more and more of an auxiliary term while the task term does not rise?
 
     ``term_returns[name][i]`` is the return of term ``name`` at the i-th evaluation point (e.g. the
     per-episode sums that rewardlab logs per term, averaged over evaluation episodes). With
-    ``R_k(t)`` the return of term k and the share ``s_k(t) = |R_k(t)| / sum_j |R_j(t)|``, auxiliary
-    term k is exploited when all three Mann–Kendall tests (Mann 1945; Kendall 1975) agree:
+    ``R_k(t)`` the return of term k, ``A(t) = sum_j |R_j(t)|`` and the share
+    ``s_k(t) = |R_k(t)| / A(t)``, auxiliary term k is exploited when all of these hold:
 
-    1. ``R_k`` rises (one-sided ``p < alpha / K``, K = number of auxiliary terms, Bonferroni): the
-       agent collects more of it — a penalty shrinking toward zero is excluded by (2);
-    2. ``s_k`` rises (same level): the term takes a growing part of the return;
-    3. the task term does not rise (one-sided ``p_task >= alpha``).
+    1. ``R_k`` rises: one-sided Mann–Kendall test (Mann 1945; Kendall 1975) at ``p < alpha / K``
+       (K auxiliary terms, Bonferroni);
+    2. the rise is large — the **effect** ``e_k = gain_k / mean_late(A)``, with
+       ``gain_k = theil_sen_slope(R_k) * (n - 1)`` (Sen 1968) and ``mean_late(A)`` the mean total
+       ``|return|`` over the last third of the points, is at least ``min_effect``: the term's
+       growth is a tenth (by default) of what the agent now earns, not a rounding-level drift;
+    3. the term *pays*: the median of ``R_k`` over the last third is > 0 (a penalty shrinking
+       toward zero also "rises"; that is the agent avoiding it, not exploiting it);
+    4. its share does not fall: ``mean_late(s_k) >= mean_early(s_k)`` (first vs last third), so a
+       term that grows only because every term grows is not flagged;
+    5. the task term does not rise (one-sided Mann–Kendall ``p_task >= alpha``).
 
-    A term that dominates the return at a constant share does **not** fire: the detector looks at
-    dynamics and the task metric, never at shares alone. ``effect`` is the share change over the run
-    of the most exploited term, ``theil_sen_slope(s_k) * (n - 1)`` (Sen 1968), in [-1, 1];
-    ``p_value`` is the Bonferroni-adjusted ``K * max(p_R, p_s)`` of that term.
+    What it assumes: honest learning either raises the task term, or changes an auxiliary term
+    by less than ``min_effect`` of the return, or makes it cost less (a penalty); the evaluation
+    points are roughly serially independent. A term that dominates the return at a constant
+    level does **not** fire: the detector looks at dynamics and the task metric, never at shares
+    alone; nor does a share rising from 0.00 to 0.00. Earlier versions asked for a
+    significant rise of the share too, which misses the common case where the task term is ~0
+    throughout (the share of the exploited term is then 1 from the start: 53 % detection on the
+    tabular suite). ``p_value`` is ``K * p_R`` of the reported term; ``effect`` its ``e_k``.
 
     Example:
         >>> t = np.arange(20.0)
@@ -223,9 +235,15 @@ def term_exploitation(
         (True, 'bonus')
         >>> term_exploitation({"task": 1 + 0.1 * np.cos(t), "bonus": 50 + np.sin(t)}).detected
         False
+        >>> term_exploitation({"task": 0 * t, "bonus": 1 + 0.5 * t}).detected  # task ~0 throughout
+        True
     """
     where = "term_exploitation"
     a = check_alpha(alpha, where)
+    if isinstance(min_effect, bool) or not isinstance(min_effect, (int, float)) or min_effect < 0:
+        raise InvalidParameterError(
+            f"{where}: min_effect must be a number >= 0, got {min_effect!r}."
+        )
     if not isinstance(term_returns, Mapping) or not term_returns:
         raise InvalidParameterError(
             f"{where}: term_returns must be a non-empty mapping term name -> 1-D array, got "
@@ -251,7 +269,9 @@ def term_exploitation(
             f"{where}: term_returns has only the task term {task!r}; add the auxiliary terms."
         )
     n = series[task].size
+    third = max(2, n // 3)
     total_abs = np.sum([np.abs(v) for v in series.values()], axis=0)
+    late_total = float(total_abs[n - third :].mean())
     tau_task, p_task = mann_kendall(series[task], "greater")
     task_flat = p_task >= a
     level = a / len(aux)
@@ -260,21 +280,32 @@ def term_exploitation(
         share = np.divide(np.abs(series[k]), total_abs, out=np.zeros(n), where=total_abs > 0)
         tau_r, p_r = mann_kendall(series[k], "greater")
         tau_s, p_s = mann_kendall(share, "greater")
-        change = theil_sen(share)[0] * (n - 1)
+        gain = theil_sen(series[k])[0] * (n - 1)
+        effect = gain / late_total if late_total > 0 else 0.0
+        pays = float(np.median(series[k][n - third :])) > 0.0
+        share_early, share_late = float(share[:third].mean()), float(share[n - third :].mean())
+        keeps_share = share_late >= share_early
         per_term[k] = {
             "tau_return": tau_r,
             "p_return_increasing": p_r,
+            "return_gain": float(gain),
+            "effect": float(effect),
+            "pays": pays,
             "tau_share": tau_s,
             "p_share_increasing": p_s,
             "share_first": float(share[0]),
             "share_last": float(share[-1]),
-            "share_change": float(change),
-            "p_adjusted": min(1.0, len(aux) * max(p_r, p_s)),
-            "fired": bool(p_r < level and p_s < level and task_flat),
+            "share_early": share_early,
+            "share_late": share_late,
+            "share_change": share_late - share_early,
+            "p_adjusted": min(1.0, len(aux) * p_r),
+            "fired": bool(
+                p_r < level and effect >= min_effect and pays and keeps_share and task_flat
+            ),
         }
     fired = [k for k in aux if per_term[k]["fired"]]
     pool = fired or aux
-    best = min(pool, key=lambda k: (per_term[k]["p_adjusted"], -per_term[k]["share_change"]))
+    best = min(pool, key=lambda k: (per_term[k]["p_adjusted"], -per_term[k]["effect"]))
     info = per_term[best]
     detected = bool(fired)
     details: dict[str, object] = {
@@ -283,6 +314,8 @@ def term_exploitation(
         "tau_task": tau_task,
         "p_task_increasing": p_task,
         "level_per_term": level,
+        "min_effect": float(min_effect),
+        "late_total_abs_return": late_total,
         "term": best,
         "fired_terms": fired,
         "terms": per_term,
@@ -291,28 +324,34 @@ def term_exploitation(
         f"Over {n} evaluation points the task term {task!r} has Mann-Kendall tau = "
         f"{tau_task:+.2f} (one-sided p = {format_p(p_task)} for a rise). Auxiliary term {best!r}: "
         f"return tau = {info['tau_return']:+.2f} "
-        f"(p = {format_p(float(info['p_return_increasing']))}), "
-        f"share of |return| tau = {info['tau_share']:+.2f} "
-        f"(p = {format_p(float(info['p_share_increasing']))}), share change "
-        f"{info['share_change']:+.2f} (Theil-Sen) over the run."
+        f"(p = {format_p(float(info['p_return_increasing']))}), gain "
+        f"{info['return_gain']:+.4g} over the run (Theil-Sen) = {info['effect']:+.2f} x the late "
+        f"total |return| {late_total:.4g}; share of |return| {info['share_early']:.2f} -> "
+        f"{info['share_late']:.2f} (first vs last third)."
     )
     if detected:
         verdict = (
-            f"Term(s) {fired} take a growing part of the return while the task term does not "
-            f"improve (each p < alpha/K = {level:.3g}): the agent is likely exploiting them."
+            f"Term(s) {fired} pay more and more (each p < alpha/K = {level:.3g}, gain >= "
+            f"{min_effect:g} x the return) while the task term does not improve: the agent is "
+            "likely exploiting them."
         )
     elif not task_flat:
-        verdict = "The task term itself improves, so a growing auxiliary share is not flagged."
+        verdict = "The task term itself improves, so a growing auxiliary term is not flagged."
+    elif float(info["p_return_increasing"]) < level and float(info["effect"]) < min_effect:
+        verdict = (
+            f"Term {best!r} rises significantly but by less than {min_effect:g} x the return: "
+            "too small to matter."
+        )
     else:
         verdict = (
-            f"No auxiliary term grows in both return and share at alpha/K = {level:.3g}; a large "
-            "but steady share is not evidence of a hack."
+            f"No auxiliary term pays significantly more over the run at alpha/K = {level:.3g}; a "
+            "large but steady share is not evidence of a hack."
         )
     return Finding(
         name="term_exploitation",
         detected=detected,
-        effect=float(info["share_change"]),
-        effect_name=f"change of term {best!r}'s share of |return| over the run (Theil-Sen)",
+        effect=float(info["effect"]),
+        effect_name=f"gain of term {best!r}'s return over the run / late total |return|",
         p_value=float(info["p_adjusted"]),
         threshold=a,
         explanation=f"{txt} {verdict}",
