@@ -24,6 +24,7 @@ from rewardlab.diagnose.stats import (
     Distribution,
     discounted_returns_to_go,
     gaps_between_nonzero,
+    mode_and_informative_fraction,
     nonzero,
     wilson_interval,
 )
@@ -304,6 +305,11 @@ def diagnose(
     for k in shaping:
         signal_mask = signal_mask | nz[k]
     signal_fraction = float(signal_mask.mean())
+    signal_values = np.asarray(task_values, dtype=np.float64)
+    for k in shaping:
+        if k != task:
+            signal_values = signal_values + weights[k] * values[k]
+    mode, informative = mode_and_informative_fraction(signal_values)
     other_dense = {
         k: terms[k].nonzero_fraction
         for k in names
@@ -327,6 +333,9 @@ def diagnose(
         signal_terms=signal_terms,
         other_dense=other_dense,
         shaping_fraction={k: terms[k].nonzero_fraction for k in shaping},
+        informative_fraction=informative,
+        constant_value=mode,
+        random_policy=policy is None,
     )
     return Diagnosis(
         env=_env_name(env),

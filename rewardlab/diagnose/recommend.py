@@ -13,8 +13,16 @@ Each label names the **reward design to use**:
 The rules, applied in order (ρ = fraction of steps, p̂ = random-policy success rate,
 ``H = 1/(1−γ)``, ``g̃`` = median number of steps between non-zero task rewards):
 
-1. ρ(signal non-zero) ≥ :data:`DENSE_FRACTION` (50 %) ⇒ ``"dense"``.
-2. p̂ ≥ :data:`LOW_SUCCESS` (10 %) and ``g̃ ≤ H`` ⇒ ``"sparse"``.
+1. ρ(signal informative) ≥ :data:`DENSE_FRACTION` (50 %) ⇒ ``"dense"``. A step is
+   *informative* when the signal's value there differs from its most common per-step value over
+   the rollouts: density is judged by information, not by non-zero frequency. A reward that is
+   constant across the states the policy visits while most episodes are truncated —
+   MountainCar's −1 per step, with 0 % random success — is non-zero everywhere but gives every
+   episode the same return, so it counts as sparse here. (CartPole's constant +1 stays dense: its
+   episodes *terminate* at different times, and that is its information.)
+2. p̂ ≥ :data:`LOW_SUCCESS` (10 %) and ``g̃ ≤ H`` ⇒ ``"sparse"``. (p̂ is the success rate of
+   the policy rolled out: the reasons say "random success" for the default uniform random
+   policy, "policy success" for a policy you gave.)
 3. otherwise (random success below 10 %, or rewards further apart than the horizon, or no task
    reward at all) ⇒ ``"hybrid"``: add potential-based shaping.
 
@@ -97,6 +105,9 @@ def recommend(
     signal_terms: Sequence[str] = ("task",),
     other_dense: Mapping[str, float] | None = None,
     shaping_fraction: Mapping[str, float] | None = None,
+    informative_fraction: float | None = None,
+    constant_value: float | None = None,
+    random_policy: bool = True,
 ) -> Recommendation:
     """Apply the rule set of the module docstring to a diagnosis' numbers.
 
@@ -116,10 +127,20 @@ def recommend(
         signal_terms: the terms counted as signal (for the reasons).
         other_dense: ``{name: non-zero fraction}`` of the dense terms that are not signal.
         shaping_fraction: ``{name: non-zero fraction}`` of the potential-based shaping terms.
+        informative_fraction: fraction of steps where the signal differs from its most common
+            per-step value (``None``: taken equal to ``signal_fraction``).
+        constant_value: that most common value (for the reasons).
+        random_policy: whether the rollouts used the uniform random policy (the reasons say
+            "random success"; otherwise "policy success").
     """
     horizon = math.inf if gamma >= 1.0 else 1.0 / (1.0 - gamma)
     lo, hi = success_ci
-    success = f"random success {pct(success_rate)} (95 % CI {pct(lo)}–{pct(hi)}, {episodes} ep.)"
+    who = "random" if random_policy else "policy"
+    success = f"{who} success {pct(success_rate)} (95 % CI {pct(lo)}–{pct(hi)}, {episodes} ep.)"
+    info = signal_fraction if informative_fraction is None else float(informative_fraction)
+    # a constant per-step reward still informs through *when* episodes terminate (CartPole's +1);
+    # when most episodes are truncated instead, every episode earns the same return: no signal
+    constant = info < signal_fraction and truncated_fraction >= DENSE_FRACTION
     signal = (
         f"the signal ({' + '.join(signal_terms)}) is non-zero on {pct(signal_fraction)} of steps"
     )
@@ -130,6 +151,15 @@ def recommend(
         "counted as signal (it does not telescope and may change the optimal policy)"
         for name, frac in (other_dense or {}).items()
     ]
+    if constant and signal_fraction >= DENSE_FRACTION and info < DENSE_FRACTION:
+        value = "" if constant_value is None else f" ({constant_value:.4g})"
+        reasons.append(
+            f"{signal}, but it takes one value{value} on {pct(1.0 - info)} of them and "
+            f"{pct(truncated_fraction)} of episodes are truncated, so every episode earns about "
+            "the same return: a reward that is constant across the states the policy visits "
+            "carries no information about which states are better ⇒ sparse for this purpose"
+        )
+        signal_fraction = info
     if signal_fraction >= DENSE_FRACTION:
         reasons.append(f"{length}, {signal} (≥ {pct(DENSE_FRACTION)}) ⇒ already dense, keep it")
         if (
@@ -145,6 +175,8 @@ def recommend(
         return Recommendation("dense", "rule 1: dense signal", tuple(reasons))
     if list(signal_terms) != [task]:
         signal += f" ({task!r} alone on {pct(task_fraction)})"
+    if constant and info < DENSE_FRACTION:
+        signal += f", informative on {pct(info)}"
     base = f"{length}, {signal}, {success}"
     if success_rate >= LOW_SUCCESS and median_gap <= horizon:
         reasons.append(
@@ -165,6 +197,8 @@ def recommend(
         )
     if task_fraction == 0.0:
         reasons.append(f"{task!r} was never non-zero: the learner gets no task signal at all")
+    elif info == 0.0:
+        reasons.append(f"{task!r} never varied: the learner gets no task signal from it")
     elif fraction_without > 0.0:
         reasons.append(f"{pct(fraction_without)} of episodes have no non-zero {task!r} reward")
     if mean_length > horizon:

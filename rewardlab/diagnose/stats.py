@@ -27,6 +27,7 @@ __all__ = [
     "Distribution",
     "discounted_returns_to_go",
     "gaps_between_nonzero",
+    "mode_and_informative_fraction",
     "nonzero",
     "wilson_interval",
 ]
@@ -44,6 +45,25 @@ def nonzero(x: np.ndarray) -> np.ndarray:
         [False, False, True]
     """
     return np.abs(np.asarray(x, dtype=np.float64)) > NONZERO_ATOL
+
+
+def mode_and_informative_fraction(x: np.ndarray) -> tuple[float, float]:
+    """The most common per-step value ``v*`` of ``x`` and the fraction of steps that differ from it.
+
+    ``informative = mean(|x_t - v*| > NONZERO_ATOL)``, with ``v*`` the mode of ``x`` rounded to 12
+    decimals: how often the per-step reward tells states apart. A constant reward (MountainCar's
+    −1 per step) has ``informative = 0`` although it is non-zero on every step.
+
+    Example:
+        >>> mode_and_informative_fraction(np.array([-1.0, -1.0, -1.0, 0.0]))
+        (-1.0, 0.25)
+    """
+    v = np.asarray(x, dtype=np.float64).reshape(-1)
+    if v.size == 0:
+        return 0.0, 0.0
+    vals, counts = np.unique(np.round(v, 12), return_counts=True)
+    mode = float(vals[int(np.argmax(counts))])
+    return mode, float(np.mean(np.abs(v - mode) > NONZERO_ATOL))
 
 
 def discounted_returns_to_go(rewards: np.ndarray, gamma: float) -> np.ndarray:
