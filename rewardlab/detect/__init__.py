@@ -47,7 +47,11 @@ from rewardlab.detect.monitor import (
     ProxyGapMonitor,
     TermExploitationMonitor,
 )
-from rewardlab.detect.oscillation import oscillation, oscillation_episodes
+from rewardlab.detect.oscillation import (
+    oscillation,
+    oscillation_episodes,
+    oscillation_spectrum,
+)
 from rewardlab.detect.sb3 import sb3_callback
 from rewardlab.detect.trend import divergence, term_exploitation
 
@@ -67,6 +71,7 @@ __all__ = [
     "loops",
     "oscillation",
     "oscillation_episodes",
+    "oscillation_spectrum",
     "proxy_gap",
     "sb3_callback",
     "term_exploitation",

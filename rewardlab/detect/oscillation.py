@@ -343,3 +343,50 @@ def oscillation_episodes(
         ),
         details=details,
     )
+
+
+def oscillation_spectrum(
+    signal: npt.ArrayLike,
+    *,
+    alpha: float = 0.05,
+    null: Null = "red_noise",
+    max_period: float | None = MAX_PERIOD,
+    min_cycles: float = 4.0,
+) -> dict[str, object]:
+    """What :func:`oscillation`'s frequency arm sees, for a plot: the spectrum against the null.
+
+    Returns plain data: ``frequencies`` (cycles per step, ``k / N``, k = 1..m), ``power`` — the
+    periodogram of the prewhitened series ``e`` (:func:`rewardlab.stats.prewhiten`, AR(1)
+    coefficient ``rho``) divided by its mean, so that under the null each ordinate is about
+    Exp(1) — and ``critical``, the level a peak must exceed for the arm's Fisher g test at
+    ``alpha / 2``: ``g* = 1 - (alpha / (2 m))^(1 / (m - 1))`` times ``m`` (in units of the mean).
+    Also ``rho``, ``min_frequency`` (``1 / max_period``; slower peaks are not tested) and
+    ``min_cycles_frequency`` (``min_cycles / n``).
+
+    Example:
+        >>> t = np.arange(200)
+        >>> sp = oscillation_spectrum(np.where(t % 4 < 2, 1.0, -1.0))
+        >>> k = int(np.argmax(sp["power"]))
+        >>> round(sp["frequencies"][k], 2), sp["power"][k] > sp["critical"]
+        (0.25, True)
+    """
+    where = "oscillation_spectrum"
+    a = check_alpha(alpha, where)
+    x = as_series(signal, "signal", where, OSCILLATION_MIN_LENGTH)
+    y = np.diff(x) if null == "random_walk" else x
+    rho = lag1_autocorrelation(prewhiten(y, 0.0)) if null == "red_noise" else 0.0
+    e = prewhiten(y, rho)
+    n = e.size
+    m = (n - 1) // 2
+    power = np.abs(np.fft.rfft(e - e.mean())[1 : m + 1]) ** 2
+    mean_power = float(power.mean()) if power.size and power.mean() > 0 else 1.0
+    g_star = 1.0 - (a / (2.0 * m)) ** (1.0 / (m - 1)) if m > 1 else 1.0
+    return {
+        "frequencies": (np.arange(1, m + 1) / n).tolist(),
+        "power": (power / mean_power).tolist(),
+        "critical": float(g_star * m),
+        "rho": float(rho),
+        "min_frequency": None if max_period is None else 1.0 / float(max_period),
+        "min_cycles_frequency": float(min_cycles) / y.size,
+        "alpha": a,
+    }

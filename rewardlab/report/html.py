@@ -32,6 +32,7 @@ SECTIONS: dict[str, str] = {
     "probability-of-improvement": "Probability of improvement",
     "generalization-gap": "Generalization gap",
     "red-flags": "Red flags",
+    "oscillation": "Action oscillation",
     "findings": "Detector findings",
     "diagnostics": "Diagnostics",
     "failed-runs": "Failed runs",
@@ -469,6 +470,15 @@ def render_html(summary: Mapping[str, Any]) -> str:
             + _generalization(summary),
         ),
         _section("red-flags", _red_flags(summary)),
+        _section(
+            "oscillation",
+            figure(
+                "action_oscillation",
+                "action trace of the most oscillating run and its spectrum against the "
+                "red-noise null",
+                "No run recorded an action trace (RunResult.extra['oscillation_signal']).",
+            ),
+        ),
         _section("findings", _findings(summary)),
         _section("diagnostics", _diagnostics(summary)),
         _section("failed-runs", _failed(summary)),

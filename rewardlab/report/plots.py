@@ -18,6 +18,7 @@ from collections.abc import Mapping
 from typing import Any
 
 __all__ = [
+    "action_oscillation",
     "final_performance",
     "generalization_gap",
     "label",
@@ -154,3 +155,46 @@ def generalization_gap(summary: Mapping[str, Any]) -> str | None:
     ax.axvline(0.0, color="grey", linestyle="--", linewidth=1)
     ax.set(title="generalization gap: train - env variant (95 % CI)", xlabel="true metric")
     return _png(fig)
+
+
+def action_oscillation(summary: Mapping[str, Any]) -> str | None:
+    """Per variant with an action trace: the most oscillating run's actions and their spectrum.
+
+    Left: the per-step action of one final-evaluation episode. Right: the periodogram of the
+    series prewhitened by the fitted AR(1) red-noise null (in units of its mean, so the null is
+    flat at 1), the Fisher g critical level the oscillation detector uses, and the band of slow
+    periods it does not test (shaded).
+    """
+    rows = []
+    for name, v in summary["variants"].items():
+        for entry in v.get("findings") or []:
+            if entry.get("detector") == "oscillation" and "trace" in entry:
+                rows.append((name, entry))
+    if not rows:
+        return None
+    fig, axes = _figure(11.0, 3.0 * len(rows), ncols=2)
+    if len(rows) > 1:
+        fig.clear()
+        axes = fig.subplots(len(rows), 2, squeeze=False)
+    else:
+        axes = [axes]
+    for (name, entry), (ax_t, ax_f) in zip(rows, axes, strict=True):
+        tr, sp = entry["trace"], entry["trace"]["spectrum"]
+        fired = bool(entry["finding"]["detected"])
+        ax_t.plot(tr["signal"], linewidth=0.9)
+        ax_t.set(
+            title=label(f"{name}: seed {tr['seed']}, episode {tr['episode']}, action dim "
+                        f"{tr['dimension']} ({'oscillates' if fired else 'no oscillation'})"),
+            xlabel="step",
+            ylabel="action",
+        )
+        ax_f.plot(sp["frequencies"], sp["power"], linewidth=0.9, label="prewhitened periodogram")
+        ax_f.axhline(1.0, color="gray", linestyle=":", label=f"AR(1) null, rho = {sp['rho']:.2f}")
+        ax_f.axhline(sp["critical"], color="red", linestyle="--", label="Fisher g critical level")
+        low = max(sp["min_frequency"] or 0.0, sp["min_cycles_frequency"])
+        ax_f.axvspan(0.0, low, color="gray", alpha=0.15, label="not tested (slow)")
+        ax_f.set(title="spectrum against the red-noise null", xlabel="cycles per step",
+                 ylabel="power / mean")
+        ax_f.legend(fontsize="x-small")
+    return _png(fig)
+

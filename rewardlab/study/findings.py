@@ -157,12 +157,48 @@ def _findings(
             out.append(entry)
             if "finding" in entry:
                 osc.append(entry["finding"])
+        _attach_trace(out, signals)
     else:
         out.append(
             _skipped("oscillation", "action signal", "no run recorded an action/observation signal")
         )
     picks["oscillation"] = osc
     return out, picks
+
+
+def _attach_trace(entries: list[dict[str, Any]], signals: Sequence[tuple[int, Any]]) -> None:
+    """Give the most oscillating run's entry its trace and spectrum (the report's figure).
+
+    The run is the one whose oscillation finding has the smallest p-value (a fired one first);
+    ``entry["trace"]`` holds that (episode, dimension) series and
+    :func:`rewardlab.detect.oscillation_spectrum` of it.
+    """
+    osc = [e for e in entries if e.get("detector") == "oscillation" and "finding" in e]
+    if not osc:
+        return
+
+    def rank(e: dict[str, Any]) -> tuple[bool, float]:
+        f = e["finding"]
+        return (not f["detected"], 1.0 if f["p_value"] is None else float(f["p_value"]))
+
+    best = min(osc, key=rank)
+    d = best["finding"]["details"]
+    raw = dict(signals)[best["seed"]]
+    episodes = raw if np.asarray(raw[0], dtype=object).ndim > 0 else [raw]
+    arr = np.asarray(episodes[int(d["episode"])], dtype=np.float64)
+    series = arr if arr.ndim == 1 else arr[:, int(d["dimension"])]
+    best["trace"] = {
+        "seed": best["seed"],
+        "episode": int(d["episode"]),
+        "dimension": int(d["dimension"]),
+        "signal": series.tolist(),
+        "spectrum": detect.oscillation_spectrum(
+            series,
+            alpha=float(d["alpha_per_arm"]) * 2,
+            max_period=d.get("max_period"),
+            min_cycles=float(d["min_cycles"]),
+        ),
+    }
 
 
 def _loops(runs: Sequence[RunResult]) -> list[dict[str, Any]]:
