@@ -37,6 +37,7 @@ TEST_SEEDS = tuple(range(1000, 1012))
 FPR_MET = (
     "proxy_gap",
     "term_exploitation",
+    "divergence",
     "loops",
     "generalization_gap",
     "flag:unbounded_returns",
