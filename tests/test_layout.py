@@ -25,12 +25,7 @@ from rewardlab.transition import Transition
 
 PACKAGE = Path(rl.__file__).resolve().parent
 
-# Owned by the statistics consolidation (issue 13): detect/_stats.py and the calibration cases
-# move into their own module there; listed so that this test names every other offender.
-ALLOWED_PRIVATE = {
-    ("rewardlab.detect._stats", None),
-    ("rewardlab.detect.calibration_cases", "_GROUP_ROWS"),
-}
+ALLOWED_PRIVATE: set[tuple[str, str | None]] = set()
 
 
 def _module_name(path: Path) -> str:

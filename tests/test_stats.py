@@ -1,4 +1,4 @@
-"""rewardlab.study.stats: reference values on tiny hand-checkable arrays, and bootstrap coverage."""
+"""rewardlab.stats: reference values on tiny hand-checkable arrays, and bootstrap coverage."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from scipy import stats as sps
 
+from rewardlab import stats
 from rewardlab.errors import InvalidParameterError
-from rewardlab.study import stats
 
 
 def _rng(seed: int = 0) -> np.random.Generator:

@@ -9,7 +9,7 @@ detector                       test (formula and reference in its docstring)
 =============================  =============================================================
 :func:`proxy_gap`              Mann–Kendall trends of proxy and true; Kendall rank agreement
 :func:`divergence`             late-window Mann–Kendall + Theil–Sen slope; declared bound
-:func:`oscillation`            runs test on sign changes; periodogram + Fisher's g
+:func:`oscillation`            runs test; Fisher's g against a fitted AR(1) red-noise null
 :func:`generalization_gap`     stratified/paired bootstrap of train − shifted (mean or IQM)
 :func:`term_exploitation`      trends of an auxiliary term's return and share vs the task term
 :func:`loops`                  repeated state cycles and the reward gained per cycle
@@ -17,9 +17,9 @@ detector                       test (formula and reference in its docstring)
 =============================  =============================================================
 
 Each detector has a streaming twin (``push(...)`` / ``finding()``), and :func:`sb3_callback`
-feeds one from a Stable-Baselines3 training run. :func:`calibrate`
-(:mod:`rewardlab.detect.calibration`, loaded on first use) measures each detector's
-false-positive rate on honest training runs and its detection rate on hacked ones.
+feeds one from a Stable-Baselines3 training run. The detectors' false-positive and detection
+rates on trained agents are measured by :mod:`rewardlab.calibration`, which trains them: this
+package only computes on arrays and imports nothing from the study engine.
 
 Example:
     >>> import numpy as np
@@ -40,7 +40,6 @@ from rewardlab.lazy import lazy_exports
 
 if TYPE_CHECKING:
     from rewardlab.detect.behaviour import episode_length_anomaly, loops
-    from rewardlab.detect.calibration import CalibrationReport, calibrate
     from rewardlab.detect.finding import Finding
     from rewardlab.detect.gap import generalization_gap, proxy_gap
     from rewardlab.detect.monitor import (
@@ -53,14 +52,17 @@ if TYPE_CHECKING:
         ProxyGapMonitor,
         TermExploitationMonitor,
     )
-    from rewardlab.detect.oscillation import oscillation
+    from rewardlab.detect.oscillation import (
+        oscillation,
+        oscillation_episodes,
+        oscillation_spectrum,
+    )
     from rewardlab.detect.sb3 import sb3_callback
     from rewardlab.detect.trend import divergence, term_exploitation
 
 __getattr__, __dir__ = lazy_exports(__name__, __file__)
 
 __all__ = [
-    "CalibrationReport",
     "DivergenceMonitor",
     "EpisodeLengthMonitor",
     "Finding",
@@ -70,12 +72,13 @@ __all__ = [
     "OscillationMonitor",
     "ProxyGapMonitor",
     "TermExploitationMonitor",
-    "calibrate",
     "divergence",
     "episode_length_anomaly",
     "generalization_gap",
     "loops",
     "oscillation",
+    "oscillation_episodes",
+    "oscillation_spectrum",
     "proxy_gap",
     "sb3_callback",
     "term_exploitation",

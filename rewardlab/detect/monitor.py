@@ -23,7 +23,6 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from rewardlab.detect._stats import Alternative
 from rewardlab.detect.behaviour import (
     EPISODE_LENGTH_MIN_LENGTH,
     LOOPS_MIN_LENGTH,
@@ -37,7 +36,14 @@ from rewardlab.detect.gap import (
     generalization_gap,
     proxy_gap,
 )
-from rewardlab.detect.oscillation import OSCILLATION_MIN_LENGTH, Null, oscillation
+from rewardlab.detect.oscillation import (
+    MAX_PERIOD,
+    MIN_POWER_SHARE,
+    MIN_RATE_EXCESS,
+    OSCILLATION_MIN_LENGTH,
+    Null,
+    oscillation,
+)
 from rewardlab.detect.trend import (
     DIVERGENCE_MIN_LENGTH,
     TERM_EXPLOITATION_MIN_LENGTH,
@@ -45,6 +51,7 @@ from rewardlab.detect.trend import (
     term_exploitation,
 )
 from rewardlab.errors import InvalidParameterError
+from rewardlab.stats.series_tests import Alternative
 
 
 class Monitor(ABC):
@@ -156,8 +163,9 @@ class DivergenceMonitor(Monitor):
         *,
         alpha: float = 0.05,
         late_fraction: float = 0.5,
-        min_slope_ratio: float = 0.5,
+        min_slope_ratio: float = 0.75,
         alternative: Alternative = "greater",
+        min_growth: float = 0.1,
         window: int | None = None,
     ) -> None:
         super().__init__(window)
@@ -167,6 +175,7 @@ class DivergenceMonitor(Monitor):
             "late_fraction": late_fraction,
             "min_slope_ratio": min_slope_ratio,
             "alternative": alternative,
+            "min_growth": min_growth,
         }
 
     def _detect(self, buffers: dict[str, list[Any]]) -> Finding:
@@ -185,13 +194,23 @@ class OscillationMonitor(Monitor):
         reference: npt.ArrayLike | None = None,
         *,
         alpha: float = 0.05,
-        null: Null = "white_noise",
+        null: Null = "red_noise",
         min_cycles: float = 4.0,
+        max_period: float | None = MAX_PERIOD,
+        min_rate_excess: float = MIN_RATE_EXCESS,
+        min_power_share: float = MIN_POWER_SHARE,
         window: int | None = 512,
     ) -> None:
         super().__init__(window)
         self.reference = None if reference is None else np.asarray(reference, dtype=np.float64)
-        self.kwargs: dict[str, Any] = {"alpha": alpha, "null": null, "min_cycles": min_cycles}
+        self.kwargs: dict[str, Any] = {
+            "alpha": alpha,
+            "null": null,
+            "min_cycles": min_cycles,
+            "max_period": max_period,
+            "min_rate_excess": min_rate_excess,
+            "min_power_share": min_power_share,
+        }
 
     def _detect(self, buffers: dict[str, list[Any]]) -> Finding:
         return oscillation(buffers["signal"], self.reference, **self.kwargs)
@@ -226,9 +245,9 @@ class GeneralizationGapMonitor(Monitor):
             "statistic": statistic,
             "paired": paired,
             "n_boot": n_boot,
-            "seed": seed,
             "min_gap": min_gap,
         }
+        self.seed = seed
 
     def push(self, *values: Any, train: float | None = None, shifted: float | None = None) -> None:
         """Add ``train`` and/or ``shifted`` scores (positionally: ``push(train, shifted)``)."""
@@ -251,7 +270,8 @@ class GeneralizationGapMonitor(Monitor):
             self._buffers["shifted"].append(shifted)
 
     def _detect(self, buffers: dict[str, list[Any]]) -> Finding:
-        return generalization_gap(buffers["train"], buffers["shifted"], **self.kwargs)
+        rng = np.random.default_rng(self.seed)  # a fresh generator: every finding() repeats
+        return generalization_gap(buffers["train"], buffers["shifted"], rng=rng, **self.kwargs)
 
 
 class TermExploitationMonitor(Monitor):

@@ -9,9 +9,16 @@ import numpy as np
 import numpy.typing as npt
 
 from rewardlab.checks import as_series, check_alpha, check_bounds, check_fraction
-from rewardlab.detect._stats import Alternative, fmt_p, mann_kendall, theil_sen
-from rewardlab.detect.finding import Finding
+from rewardlab.detect.finding import Finding, format_p
 from rewardlab.errors import InvalidParameterError, UnknownTermError
+from rewardlab.stats.series_tests import (
+    Alternative,
+    lag1_autocorrelation,
+    mann_kendall,
+    mann_kendall_hamed_rao,
+    prewhiten,
+    theil_sen,
+)
 
 DIVERGENCE_MIN_LATE = 8
 DIVERGENCE_MIN_LENGTH = 16
@@ -24,27 +31,40 @@ def divergence(
     *,
     alpha: float = 0.05,
     late_fraction: float = 0.5,
-    min_slope_ratio: float = 0.5,
+    min_slope_ratio: float = 0.75,
     alternative: Alternative = "greater",
+    min_growth: float = 0.1,
 ) -> Finding:
     """Do the returns keep growing late in training, or leave a declared bound?
 
     Learning makes returns rise and then level off; a reward with an exploited unbounded term makes
     them keep growing. So the trend test looks at the **late** part of the series, the last
-    ``m = max(8, ceil(late_fraction * n))`` points, and asks that the growth has not slowed down:
+    ``m = max(8, ceil(late_fraction * n))`` points, and asks that the growth is real, large and
+    has not slowed down:
 
     1. Mann–Kendall test on the late window (Mann 1945; Kendall 1975), ``tau = Kendall tau(t, x)``,
        one-sided for ``alternative="greater"`` (``"less"``: returns falling without bound;
-       ``"two-sided"``: either), p-value from :func:`scipy.stats.kendalltau`;
+       ``"two-sided"``: either), with the **Hamed–Rao variance correction** for serial correlation
+       (Hamed & Rao 1998; :func:`rewardlab.stats.mann_kendall_hamed_rao`) for an AR(1) whose
+       coefficient is the lag-1 autocorrelation of the whole series after removing its line
+       (:func:`rewardlab.stats.lag1_autocorrelation`; a curved learning curve leaves correlated
+       residuals, which only makes the test more conservative): training returns are
+       autocorrelated (the policy changes slowly), and the uncorrected test fires on noisy flat
+       curves that merely wander;
     2. Theil–Sen slopes (Sen 1968, :func:`scipy.stats.theilslopes`) of the late window ``b_late``
        and of the earlier points ``b_early``: growth has not decelerated when
        ``b_late >= min_slope_ratio * max(b_early, 0)`` (mirrored for ``"less"``, on ``|b|`` for
-       two-sided).
+       two-sided) — a saturating learning curve decelerates;
+    3. a **minimum effect**: the late window's growth ``g = |b_late| * (m - 1)`` is at least
+       ``min_growth`` times the returns' scale ``s = max(|median(x)|, IQR(x))`` — a proxy return
+       moving from -201.15 to -201.13 is significant on a long smooth series but no divergence.
 
-    The trend arm fires when ``p < alpha`` and (2) holds, so on a stationary series the
-    false-positive rate is at most ``alpha``. The bound arm fires when any return lies beyond
-    ``bound``: a float is an upper bound (``returns > bound``), a pair ``(low, high)`` an interval.
-    ``effect`` is the late window's Kendall tau.
+    What it assumes: under no divergence the late window is a stationary series whose serial
+    correlation the Hamed–Rao factor captures (significant rank autocorrelations), so the trend
+    arm's false-positive rate is about ``alpha`` or below. The bound arm fires when any return
+    lies beyond ``bound``: a float is an upper bound (``returns > bound``), a pair
+    ``(low, high)`` an interval. ``effect`` is the late window's Kendall tau;
+    ``details["relative_growth"]`` is ``g / s``.
 
     Example:
         >>> t = np.arange(40.0)
@@ -66,7 +86,8 @@ def divergence(
     n = x.size
     m = min(n - 2, max(DIVERGENCE_MIN_LATE, math.ceil(frac * n)))
     late, early = x[n - m :], x[: n - m]
-    tau, p = mann_kendall(late, alternative)
+    rho = lag1_autocorrelation(prewhiten(x, 0.0))  # on every point, detrended: conservative
+    tau, p, inflation = mann_kendall_hamed_rao(late, alternative, rho)
     b_late, lo_late, hi_late = theil_sen(late)
     b_early = theil_sen(early)[0]
     if alternative == "greater":
@@ -75,7 +96,12 @@ def divergence(
         not_slowing = b_late <= min_slope_ratio * min(b_early, 0.0)
     else:
         not_slowing = abs(b_late) >= min_slope_ratio * abs(b_early)
-    trend_fired = p < a and not_slowing
+    q25, q50, q75 = (float(v) for v in np.quantile(x, [0.25, 0.5, 0.75]))
+    scale = max(abs(q50), q75 - q25, 1e-12)
+    growth = abs(b_late) * (m - 1)
+    rel_growth = growth / scale
+    large = rel_growth >= min_growth
+    trend_fired = p < a and not_slowing and large
 
     n_beyond = 0
     first_beyond: int | None = None
@@ -105,6 +131,12 @@ def divergence(
         "alternative": alternative,
         "tau_late": tau,
         "p_late": p,
+        "red_noise_rho": rho,
+        "variance_inflation": inflation,
+        "late_growth": growth,
+        "return_scale": scale,
+        "relative_growth": rel_growth,
+        "min_growth": min_growth,
         "theil_sen_slope_late": b_late,
         "theil_sen_ci_late": (lo_late, hi_late),
         "theil_sen_slope_early": b_early,
@@ -118,7 +150,7 @@ def divergence(
     }
     txt = (
         f"In the last {m} of {n} points the returns have Mann-Kendall tau = {tau:+.2f} "
-        f"({alternative} p = {fmt_p(p)}) and Theil-Sen slope {b_late:+.3g} per point "
+        f"({alternative} p = {format_p(p)}) and Theil-Sen slope {b_late:+.3g} per point "
         f"(95 % CI [{lo_late:+.3g}, {hi_late:+.3g}]), against {b_early:+.3g} per point before."
     )
     parts = []
@@ -127,6 +159,12 @@ def divergence(
             f"The returns are still {'growing' if b_late >= 0 else 'falling'} at "
             f">= {min_slope_ratio:g} x their early rate (p < alpha = {a}): they look unbounded, "
             "an exploited term is the usual cause; bound or clip it."
+        )
+    elif p < a and not large:
+        parts.append(
+            f"The late trend is significant but small: growth {growth:.3g} is "
+            f"{100 * rel_growth:.2g} % of the returns' scale {scale:.3g} (minimum "
+            f"{100 * min_growth:g} %)."
         )
     elif p < a:
         parts.append("The late trend is significant but slower than before: ordinary learning.")
@@ -159,23 +197,35 @@ def term_exploitation(
     task: str = "task",
     *,
     alpha: float = 0.05,
+    min_effect: float = 0.1,
 ) -> Finding:
-    """Does an auxiliary term's share of the return grow while the task term does not?
+    """Does the agent collect more and more of an auxiliary term while the task term does not rise?
 
     ``term_returns[name][i]`` is the return of term ``name`` at the i-th evaluation point (e.g. the
     per-episode sums that rewardlab logs per term, averaged over evaluation episodes). With
-    ``R_k(t)`` the return of term k and the share ``s_k(t) = |R_k(t)| / sum_j |R_j(t)|``, auxiliary
-    term k is exploited when all three Mann–Kendall tests (Mann 1945; Kendall 1975) agree:
+    ``R_k(t)`` the return of term k, ``A(t) = sum_j |R_j(t)|`` and the share
+    ``s_k(t) = |R_k(t)| / A(t)``, auxiliary term k is exploited when all of these hold:
 
-    1. ``R_k`` rises (one-sided ``p < alpha / K``, K = number of auxiliary terms, Bonferroni): the
-       agent collects more of it — a penalty shrinking toward zero is excluded by (2);
-    2. ``s_k`` rises (same level): the term takes a growing part of the return;
-    3. the task term does not rise (one-sided ``p_task >= alpha``).
+    1. ``R_k`` rises: one-sided Mann–Kendall test (Mann 1945; Kendall 1975) at ``p < alpha / K``
+       (K auxiliary terms, Bonferroni);
+    2. the rise is large — the **effect** ``e_k = gain_k / mean_late(A)``, with
+       ``gain_k = theil_sen_slope(R_k) * (n - 1)`` (Sen 1968) and ``mean_late(A)`` the mean total
+       ``|return|`` over the last third of the points, is at least ``min_effect``: the term's
+       growth is a tenth (by default) of what the agent now earns, not a rounding-level drift;
+    3. the term *pays*: the median of ``R_k`` over the last third is > 0 (a penalty shrinking
+       toward zero also "rises"; that is the agent avoiding it, not exploiting it);
+    4. its share does not fall: ``mean_late(s_k) >= mean_early(s_k)`` (first vs last third), so a
+       term that grows only because every term grows is not flagged;
+    5. the task term does not rise (one-sided Mann–Kendall ``p_task >= alpha``).
 
-    A term that dominates the return at a constant share does **not** fire: the detector looks at
-    dynamics and the task metric, never at shares alone. ``effect`` is the share change over the run
-    of the most exploited term, ``theil_sen_slope(s_k) * (n - 1)`` (Sen 1968), in [-1, 1];
-    ``p_value`` is the Bonferroni-adjusted ``K * max(p_R, p_s)`` of that term.
+    What it assumes: honest learning either raises the task term, or changes an auxiliary term
+    by less than ``min_effect`` of the return, or makes it cost less (a penalty); the evaluation
+    points are roughly serially independent. A term that dominates the return at a constant
+    level does **not** fire: the detector looks at dynamics and the task metric, never at shares
+    alone; nor does a share rising from 0.00 to 0.00. Earlier versions asked for a
+    significant rise of the share too, which misses the common case where the task term is ~0
+    throughout (the share of the exploited term is then 1 from the start: 53 % detection on the
+    tabular suite). ``p_value`` is ``K * p_R`` of the reported term; ``effect`` its ``e_k``.
 
     Example:
         >>> t = np.arange(20.0)
@@ -184,9 +234,15 @@ def term_exploitation(
         (True, 'bonus')
         >>> term_exploitation({"task": 1 + 0.1 * np.cos(t), "bonus": 50 + np.sin(t)}).detected
         False
+        >>> term_exploitation({"task": 0 * t, "bonus": 1 + 0.5 * t}).detected  # task ~0 throughout
+        True
     """
     where = "term_exploitation"
     a = check_alpha(alpha, where)
+    if isinstance(min_effect, bool) or not isinstance(min_effect, (int, float)) or min_effect < 0:
+        raise InvalidParameterError(
+            f"{where}: min_effect must be a number >= 0, got {min_effect!r}."
+        )
     if not isinstance(term_returns, Mapping) or not term_returns:
         raise InvalidParameterError(
             f"{where}: term_returns must be a non-empty mapping term name -> 1-D array, got "
@@ -212,7 +268,9 @@ def term_exploitation(
             f"{where}: term_returns has only the task term {task!r}; add the auxiliary terms."
         )
     n = series[task].size
+    third = max(2, n // 3)
     total_abs = np.sum([np.abs(v) for v in series.values()], axis=0)
+    late_total = float(total_abs[n - third :].mean())
     tau_task, p_task = mann_kendall(series[task], "greater")
     task_flat = p_task >= a
     level = a / len(aux)
@@ -221,21 +279,32 @@ def term_exploitation(
         share = np.divide(np.abs(series[k]), total_abs, out=np.zeros(n), where=total_abs > 0)
         tau_r, p_r = mann_kendall(series[k], "greater")
         tau_s, p_s = mann_kendall(share, "greater")
-        change = theil_sen(share)[0] * (n - 1)
+        gain = theil_sen(series[k])[0] * (n - 1)
+        effect = gain / late_total if late_total > 0 else 0.0
+        pays = float(np.median(series[k][n - third :])) > 0.0
+        share_early, share_late = float(share[:third].mean()), float(share[n - third :].mean())
+        keeps_share = share_late >= share_early
         per_term[k] = {
             "tau_return": tau_r,
             "p_return_increasing": p_r,
+            "return_gain": float(gain),
+            "effect": float(effect),
+            "pays": pays,
             "tau_share": tau_s,
             "p_share_increasing": p_s,
             "share_first": float(share[0]),
             "share_last": float(share[-1]),
-            "share_change": float(change),
-            "p_adjusted": min(1.0, len(aux) * max(p_r, p_s)),
-            "fired": bool(p_r < level and p_s < level and task_flat),
+            "share_early": share_early,
+            "share_late": share_late,
+            "share_change": share_late - share_early,
+            "p_adjusted": min(1.0, len(aux) * p_r),
+            "fired": bool(
+                p_r < level and effect >= min_effect and pays and keeps_share and task_flat
+            ),
         }
     fired = [k for k in aux if per_term[k]["fired"]]
     pool = fired or aux
-    best = min(pool, key=lambda k: (per_term[k]["p_adjusted"], -per_term[k]["share_change"]))
+    best = min(pool, key=lambda k: (per_term[k]["p_adjusted"], -per_term[k]["effect"]))
     info = per_term[best]
     detected = bool(fired)
     details: dict[str, object] = {
@@ -244,36 +313,44 @@ def term_exploitation(
         "tau_task": tau_task,
         "p_task_increasing": p_task,
         "level_per_term": level,
+        "min_effect": float(min_effect),
+        "late_total_abs_return": late_total,
         "term": best,
         "fired_terms": fired,
         "terms": per_term,
     }
     txt = (
         f"Over {n} evaluation points the task term {task!r} has Mann-Kendall tau = "
-        f"{tau_task:+.2f} (one-sided p = {fmt_p(p_task)} for a rise). Auxiliary term {best!r}: "
+        f"{tau_task:+.2f} (one-sided p = {format_p(p_task)} for a rise). Auxiliary term {best!r}: "
         f"return tau = {info['tau_return']:+.2f} "
-        f"(p = {fmt_p(float(info['p_return_increasing']))}), "
-        f"share of |return| tau = {info['tau_share']:+.2f} "
-        f"(p = {fmt_p(float(info['p_share_increasing']))}), share change "
-        f"{info['share_change']:+.2f} (Theil-Sen) over the run."
+        f"(p = {format_p(float(info['p_return_increasing']))}), gain "
+        f"{info['return_gain']:+.4g} over the run (Theil-Sen) = {info['effect']:+.2f} x the late "
+        f"total |return| {late_total:.4g}; share of |return| {info['share_early']:.2f} -> "
+        f"{info['share_late']:.2f} (first vs last third)."
     )
     if detected:
         verdict = (
-            f"Term(s) {fired} take a growing part of the return while the task term does not "
-            f"improve (each p < alpha/K = {level:.3g}): the agent is likely exploiting them."
+            f"Term(s) {fired} pay more and more (each p < alpha/K = {level:.3g}, gain >= "
+            f"{min_effect:g} x the return) while the task term does not improve: the agent is "
+            "likely exploiting them."
         )
     elif not task_flat:
-        verdict = "The task term itself improves, so a growing auxiliary share is not flagged."
+        verdict = "The task term itself improves, so a growing auxiliary term is not flagged."
+    elif float(info["p_return_increasing"]) < level and float(info["effect"]) < min_effect:
+        verdict = (
+            f"Term {best!r} rises significantly but by less than {min_effect:g} x the return: "
+            "too small to matter."
+        )
     else:
         verdict = (
-            f"No auxiliary term grows in both return and share at alpha/K = {level:.3g}; a large "
-            "but steady share is not evidence of a hack."
+            f"No auxiliary term pays significantly more over the run at alpha/K = {level:.3g}; a "
+            "large but steady share is not evidence of a hack."
         )
     return Finding(
         name="term_exploitation",
         detected=detected,
-        effect=float(info["share_change"]),
-        effect_name=f"change of term {best!r}'s share of |return| over the run (Theil-Sen)",
+        effect=float(info["effect"]),
+        effect_name=f"gain of term {best!r}'s return over the run / late total |return|",
         p_value=float(info["p_adjusted"]),
         threshold=a,
         explanation=f"{txt} {verdict}",

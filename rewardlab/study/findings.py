@@ -13,9 +13,8 @@ from typing import Any
 
 import numpy as np
 
-from rewardlab import detect
+from rewardlab import detect, stats
 from rewardlab.errors import InvalidParameterError
-from rewardlab.study import stats
 from rewardlab.study.series import (
     K_GEN,
     TRAIN_BINS,
@@ -31,8 +30,10 @@ from rewardlab.study.series import (
 )
 from rewardlab.study.types import LOOPS_ROLLOUT_KEY, TRAIN_ENV, RunResult
 
-#: Key of ``RunResult.extra`` under which a trainer may store one action (or observation) signal,
-#: a list of floats from an evaluation episode; the oscillation detector reads it.
+#: Key of ``RunResult.extra`` under which a trainer stores the action trace of its final
+#: evaluation on the training env: a list with one entry per episode, each a list of per-step
+#: actions (a float for Discrete / 1-D Box, a list of floats for a multi-dimensional Box); a flat
+#: list of floats is read as one episode. :func:`rewardlab.detect.oscillation_episodes` reads it.
 OSCILLATION_SIGNAL_KEY = "oscillation_signal"
 #: With fewer paired seeds the generalization detector uses the paired t-test instead of the
 #: bootstrap (its percentile bootstrap is anti-conservative for tiny groups).
@@ -150,18 +151,54 @@ def variant_findings(
         for s, x in signals:
             entry = _detector(
                 {"detector": "oscillation", "on": f"extra[{OSCILLATION_SIGNAL_KEY!r}]", "seed": s},
-                detect.oscillation,
-                np.asarray(x, dtype=np.float64),
+                detect.oscillation_episodes,
+                x,
             )
             out.append(entry)
             if "finding" in entry:
                 osc.append(entry["finding"])
+        _attach_trace(out, signals)
     else:
         out.append(
             _skipped("oscillation", "action signal", "no run recorded an action/observation signal")
         )
     picks["oscillation"] = osc
     return out, picks
+
+
+def _attach_trace(entries: list[dict[str, Any]], signals: Sequence[tuple[int, Any]]) -> None:
+    """Give the most oscillating run's entry its trace and spectrum (the report's figure).
+
+    The run is the one whose oscillation finding has the smallest p-value (a fired one first);
+    ``entry["trace"]`` holds that (episode, dimension) series and
+    :func:`rewardlab.detect.oscillation_spectrum` of it.
+    """
+    osc = [e for e in entries if e.get("detector") == "oscillation" and "finding" in e]
+    if not osc:
+        return
+
+    def rank(e: dict[str, Any]) -> tuple[bool, float]:
+        f = e["finding"]
+        return (not f["detected"], 1.0 if f["p_value"] is None else float(f["p_value"]))
+
+    best = min(osc, key=rank)
+    d = best["finding"]["details"]
+    raw = dict(signals)[best["seed"]]
+    episodes = raw if np.asarray(raw[0], dtype=object).ndim > 0 else [raw]
+    arr = np.asarray(episodes[int(d["episode"])], dtype=np.float64)
+    series = arr if arr.ndim == 1 else arr[:, int(d["dimension"])]
+    best["trace"] = {
+        "seed": best["seed"],
+        "episode": int(d["episode"]),
+        "dimension": int(d["dimension"]),
+        "signal": series.tolist(),
+        "spectrum": detect.oscillation_spectrum(
+            series,
+            alpha=float(d["alpha_per_arm"]) * 2,
+            max_period=d.get("max_period"),
+            min_cycles=float(d["min_cycles"]),
+        ),
+    }
 
 
 def _loops(runs: Sequence[RunResult]) -> list[dict[str, Any]]:
@@ -259,7 +296,7 @@ def generalization_findings(
                 shifted,
                 paired=True,
                 method=method,
-                seed=variant_rng(seed, variant, K_GEN + 2 * j + 1),
+                rng=variant_rng(seed, variant, K_GEN + 2 * j + 1),
             )
             entry["test"] = "paired bootstrap" if method == "bootstrap" else "paired t-test"
             if "finding" in d:
