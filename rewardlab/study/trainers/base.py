@@ -77,6 +77,7 @@ __all__ = [
 BUILTIN_TRAINERS = {
     "tabular_q": "rewardlab.study.trainers.tabular:TabularQTrainer",
     "sb3": "rewardlab.study.trainers.sb3:SB3Trainer",
+    "ppo": "rewardlab.study.trainers.ppo:PPOTrainer",
 }
 
 
