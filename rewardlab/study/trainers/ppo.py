@@ -190,14 +190,18 @@ class PPOTrainer:
         seeds = [int(t.seed) for t in tasks]
         labels = [f"run (variant {t.variant.name!r}, seed {t.seed})" for t in tasks]
         rewards = [t.variant.build_reward() for t in tasks]
-        pipelines = [
-            RewardPipeline(
-                rewards[k],
-                normalize=t.variant.build_normalizer(),
-                clip=None if t.variant.clip is None else check_bounds(tuple(t.variant.clip), "clip"),
-            )
-            for k, t in enumerate(tasks)
-        ]
+        pipelines, groups = [], []
+        shared: dict[str, int] = {}
+        for k, t in enumerate(tasks):
+            v = t.variant
+            if v.normalize is None and v.name in shared:  # stateless across envs: share it
+                groups[shared[v.name]].append(k)
+                continue
+            clip = None if v.clip is None else check_bounds(tuple(v.clip), "clip")
+            pipelines.append(RewardPipeline(rewards[k], normalize=v.build_normalizer(), clip=clip))
+            groups.append([k])
+            if v.normalize is None:
+                shared[v.name] = len(groups) - 1
         net = ActorCritic.create(
             obs_dim=info.obs_dim,
             n_actions=info.n_actions,
@@ -220,7 +224,7 @@ class PPOTrainer:
         budget, schedule, metric = int(first.budget), first.schedule, first.true_metric
         det = bool(schedule.deterministic)
         eval_keys = keys("rewardlab.ppo.eval")
-        envs = RunEnvs(first.env, pipelines, seeds, cfg.n_envs, info)
+        envs = RunEnvs(first.env, pipelines, groups, seeds, cfg.n_envs, info)
         train_eval = BatchEvaluator(
             first.env, rewards, seeds, schedule.episodes, first.gamma, info, eval_keys
         )

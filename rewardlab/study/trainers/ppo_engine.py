@@ -28,7 +28,6 @@ is masked out of every later update; the others finish.
 
 from __future__ import annotations
 
-import traceback
 from dataclasses import dataclass
 from typing import Any
 
@@ -176,8 +175,8 @@ class PPOBatch:
         val_buf = torch.zeros(T, k, n, device=dev)
         rew = np.zeros((T, k, n), dtype=np.float32)
         dones = np.zeros((T, k, n), dtype=np.float32)
+        obs = envs.obs
         for t in range(T):
-            obs = np.stack(envs.obs)
             act, act_t, logp, value, out = self.act(obs, self.steps)
             self._check_finite(out, "the policy output")
             self._check_finite(value, "the value estimate")
@@ -185,31 +184,20 @@ class PPOBatch:
             act_buf[t] = act_t
             logp_buf[t] = logp
             val_buf[t] = value
-            boot = np.zeros((k, n), dtype=bool)
-            finals = np.zeros((k, n, d), dtype=np.float32)
-            alive = self.alive
-            for r in range(k):
-                if not alive[r]:
-                    continue
-                try:
-                    reward, term, trunc, final, _ = envs.step(r, act[r])
-                except Exception:
-                    self.fail(r, "the env or the reward raised at env step "
-                              f"{self.steps * n}:\n{traceback.format_exc()}")
-                    continue
-                rew[t, r] = reward
-                dones[t, r] = term | trunc
-                cut = trunc & ~term
-                if cut.any():
-                    boot[r] = cut
-                    finals[r] = final
+            reward, term, trunc, finals, errors = envs.step(act, self.alive)
+            for r, err in errors.items():
+                self.fail(r, err)
+            rew[t] = reward
+            dones[t] = term | trunc
+            boot = trunc & ~term
             if boot.any():  # truncated: bootstrap from the value of the real final observation
                 with torch.no_grad():
                     v_final = net.value(net.params, torch.from_numpy(finals).to(dev)).cpu().numpy()
                 rew[t][boot] += self.gamma * v_final[boot]
+            obs = envs.obs
             self.steps += 1
         with torch.no_grad():
-            last = net.value(net.params, torch.from_numpy(np.stack(envs.obs)).to(dev))
+            last = net.value(net.params, torch.from_numpy(envs.obs).to(dev))
         return Rollout(
             obs_buf, act_buf, logp_buf, val_buf,
             torch.from_numpy(rew).to(dev), torch.from_numpy(dones).to(dev), last,
@@ -220,7 +208,7 @@ class PPOBatch:
         """Per-run PPO losses ``(K,)`` and approximate KLs ``(K,)`` of one minibatch."""
         torch = self.torch
         cfg, net = self.cfg, self.net
-        params = net.views(flat)
+        params = net.params if flat is net.flat else net.views(flat)
         out, value = net.forward(params, batch["obs"])
         logp = log_prob(net, params, out, batch["actions"])
         ent = entropy(net, params, out)

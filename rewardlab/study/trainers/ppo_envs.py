@@ -120,90 +120,154 @@ def space_info(env: gym.Env[Any, Any], where: str) -> SpaceInfo:
 
 
 class RunEnvs:
-    """``K × n_envs`` envs with one pipeline per run (see the module docstring).
+    """``K × n_envs`` envs and their reward pipelines (see the module docstring).
+
+    Args:
+        spec: the training env.
+        pipelines: the reward pipelines, each with the runs it scores in ``groups``.
+        groups: ``groups[j]`` — the runs (indices into ``seeds``) that ``pipelines[j]`` scores.
+            A pipeline's state is per env except its normalizer's, so runs of one variant without
+            a normalizer may share one (the numbers are those of one pipeline per run); a run
+            with a normalizer needs its own.
+        seeds: the runs' seeds.
+        n_envs: envs per run.
+        info: the spaces.
 
     Attributes:
-        obs: per run, the current observations as a float32 array ``(n_envs, obs_dim)``.
+        obs: the current observations, float32 ``(K, n_envs, obs_dim)``.
         episodes: per run, the finished training episodes ``{"step", "proxy_return",
             "env_return", "length", "term_returns"}`` (``step``: the run's env steps so far).
-        steps: per run, env steps taken (``n_envs`` per call of :meth:`step`).
+        steps: per run, env steps taken (``n_envs`` per step of a live run).
     """
 
     def __init__(
         self,
         spec: Any,
         pipelines: list[RewardPipeline],
+        groups: list[list[int]],
         seeds: list[int],
         n_envs: int,
         info: SpaceInfo,
     ) -> None:
         self.info, self.n_envs = info, n_envs
-        self.pipelines = pipelines
+        self.pipelines, self.groups = pipelines, groups
+        k = len(seeds)
         self.envs = [[spec.make() for _ in range(n_envs)] for _ in seeds]
         self.raw_obs: list[list[Any]] = []
-        self.obs: list[np.ndarray] = []
-        for k, seed in enumerate(seeds):
-            pipelines[k].bind(n_envs)
-            raw = [env.reset(seed=env_seed(seed, i))[0] for i, env in enumerate(self.envs[k])]
+        for r, seed in enumerate(seeds):
+            raw = [env.reset(seed=env_seed(seed, i))[0] for i, env in enumerate(self.envs[r])]
             self.raw_obs.append(raw)
-            self.obs.append(info.encode(raw))
+        for pipe, runs in zip(pipelines, groups, strict=True):
+            pipe.bind(len(runs) * n_envs)
+        self.obs = np.stack([info.encode(raw) for raw in self.raw_obs])
         self.episodes: list[list[dict[str, Any]]] = [[] for _ in seeds]
-        self.steps = [0] * len(seeds)
-        self._acc = [np.zeros((3, n_envs)) for _ in seeds]  # proxy, env return, length
+        self.steps = [0] * k
+        self._acc = np.zeros((3, k, n_envs))  # proxy, env return, length
 
-    def step(self, k: int, actions: np.ndarray) -> tuple[np.ndarray, Any, Any, Any, Any]:
-        """Step run ``k`` with sampled actions ``(n_envs,)`` or ``(n_envs, A)``.
+    def step(
+        self, actions: np.ndarray, alive: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[int, str]]:
+        """Step every live run with its sampled actions ``(K, n_envs[, A])``.
 
-        Returns ``(reward, terminated, truncated, final_obs, next_obs)`` with ``final_obs`` the
-        encoded real final observations ``(n_envs, obs_dim)`` (the next observation where the
-        episode goes on) and ``next_obs`` the observations the policy sees next.
+        Returns ``(reward, terminated, truncated, final_obs, errors)``, arrays ``(K, n_envs)``
+        (``final_obs`` ``(K, n_envs, obs_dim)``: the real final observations, the next ones where
+        episodes go on), and ``{run: traceback}`` for runs whose env or reward raised (every run
+        that shares the failing pipeline). :attr:`obs` becomes the observations the policy sees
+        next (reset ones where an episode ended). Failed runs' envs are not stepped.
         """
-        n, info = self.n_envs, self.info
-        to_env = [info.to_env(a) for a in actions]
-        raw_next: list[Any] = []
-        env_r = np.empty(n)
-        term = np.zeros(n, dtype=bool)
-        trunc = np.zeros(n, dtype=bool)
-        infos: list[dict[str, Any]] = []
-        for i, env in enumerate(self.envs[k]):
-            o, r, te, tr, inf = env.step(to_env[i])
-            raw_next.append(o)
-            env_r[i], term[i], trunc[i] = r, te, tr
-            infos.append(inf)
-        act_arr = np.asarray(to_env)
-        prev = self.raw_obs[k]
-        out = self.pipelines[k].step(
-            np.asarray(prev), act_arr, np.asarray(raw_next), env_r, term, trunc,
-            InfoView(infos, "list", n),
-        )
-        self.steps[k] += n
-        acc = self._acc[k]
-        acc[0] += out.raw
-        acc[1] += env_r
-        acc[2] += 1
-        final = info.encode(raw_next)
-        done = term | trunc
-        if done.any():
-            for i in np.flatnonzero(done):
-                self.episodes[k].append(
-                    {
-                        "step": self.steps[k],
-                        "proxy_return": float(acc[0, i]),
-                        "env_return": float(acc[1, i]),
-                        "length": int(acc[2, i]),
-                        "term_returns": {
-                            name: float(v[i]) for name, v in out.episode_terms.items()
-                        },
-                    }
+        import traceback
+
+        k, n, info = len(self.envs), self.n_envs, self.info
+        reward = np.zeros((k, n))
+        term = np.zeros((k, n), dtype=bool)
+        trunc = np.zeros((k, n), dtype=bool)
+        final = self.obs.copy()
+        errors: dict[int, str] = {}
+        for pipe, runs in zip(self.pipelines, self.groups, strict=True):
+            live = [r for r in runs if alive[r]]
+            if not live:
+                continue
+            rows = len(runs) * n
+            prev = [o for r in runs for o in self.raw_obs[r]]
+            nxt = list(prev)
+            sent: list[Any] = [None] * rows
+            env_r = np.zeros(rows)
+            te = np.zeros(rows, dtype=bool)
+            tr = np.zeros(rows, dtype=bool)
+            infos: list[dict[str, Any]] = [{} for _ in range(rows)]
+            valid = None if len(live) == len(runs) else np.repeat([alive[r] for r in runs], n)
+            default = self._default_action()
+            for j, r in enumerate(runs):
+                for i in range(n):
+                    row = j * n + i
+                    if not alive[r] or r in errors:
+                        sent[row] = default
+                        continue
+                    a = info.to_env(actions[r, i])
+                    sent[row] = a
+                    try:
+                        o, rew, a_te, a_tr, inf = self.envs[r][i].step(a)
+                    except Exception:
+                        errors[r] = f"the env raised at env step {self.steps[r]}:\n" + (
+                            traceback.format_exc()
+                        )
+                        continue
+                    nxt[row], env_r[row], te[row], tr[row], infos[row] = o, rew, a_te, a_tr, inf
+            if errors:
+                valid = np.repeat([alive[r] and r not in errors for r in runs], n)
+                if not valid.any():
+                    continue
+            try:
+                out = pipe.step(
+                    np.asarray(prev), np.asarray(sent), np.asarray(nxt), env_r, te, tr,
+                    InfoView(infos, "list", rows), valid,
                 )
-                acc[:, i] = 0.0
-                raw_next[i] = self.envs[k][i].reset()[0]
-            nxt = info.encode(raw_next)
-        else:
-            nxt = final
-        self.raw_obs[k] = raw_next
-        self.obs[k] = nxt
-        return out.reward, term, trunc, final, nxt
+            except Exception:
+                err = "the reward raised:\n" + traceback.format_exc()
+                for r in live:
+                    errors.setdefault(r, err)
+                continue
+            for j, r in enumerate(runs):
+                if not alive[r] or r in errors:
+                    continue
+                sl = slice(j * n, (j + 1) * n)
+                self.steps[r] += n
+                reward[r], term[r], trunc[r] = out.reward[sl], te[sl], tr[sl]
+                acc = self._acc[:, r]
+                acc[0] += out.raw[sl]
+                acc[1] += env_r[sl]
+                acc[2] += 1
+                raw_next = nxt[sl]
+                final[r] = info.encode(raw_next)
+                done = te[sl] | tr[sl]
+                if done.any():
+                    for i in np.flatnonzero(done):
+                        self.episodes[r].append(
+                            {
+                                "step": self.steps[r],
+                                "proxy_return": float(acc[0, i]),
+                                "env_return": float(acc[1, i]),
+                                "length": int(acc[2, i]),
+                                "term_returns": {
+                                    name: float(v[j * n + i])
+                                    for name, v in out.episode_terms.items()
+                                },
+                            }
+                        )
+                        acc[:, i] = 0.0
+                        raw_next[i] = self.envs[r][i].reset()[0]
+                    self.obs[r] = info.encode(raw_next)
+                else:
+                    self.obs[r] = final[r]
+                self.raw_obs[r] = raw_next
+        return reward, term, trunc, final, errors
+
+    def _default_action(self) -> Any:
+        """The action recorded for a failed run's rows (which the pipeline marks invalid)."""
+        if not self.info.continuous:
+            return self.info.act_start
+        assert self.info.low is not None
+        return np.zeros(self.info.action_shape, dtype=self.info.act_dtype)
 
     def close(self) -> None:
         """Close every env."""

@@ -33,7 +33,7 @@ Example:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 __all__ = ["LOG_2PI", "ActorCritic", "entropy", "log_prob"]
@@ -67,6 +67,7 @@ class ActorCritic:
     vf_layers: int
     continuous: bool
     activation: str
+    _views: dict[str, Any] | None = field(default=None, repr=False)
 
     @classmethod
     def create(
@@ -130,8 +131,14 @@ class ActorCritic:
 
     @property
     def params(self) -> dict[str, Any]:
-        """Views of :attr:`flat` by parameter name."""
-        return self.views(self.flat)
+        """Views of :attr:`flat` by parameter name (made once, with autograd on, and reused:
+        in-place updates of :attr:`flat` show through them)."""
+        if self._views is None:
+            import torch
+
+            with torch.enable_grad():
+                self._views = self.views(self.flat)
+        return self._views
 
     def _mlp(self, params: dict[str, Any], net: str, layers: int, x: Any) -> Any:
         torch = _torch()
