@@ -114,6 +114,7 @@ class PPOBatch:
 
     def _check_finite(self, tensor: Any, what: str) -> None:
         torch = self.torch
+        tensor = tensor.reshape(-1, 1) if tensor.dim() == 1 else tensor
         ok = torch.isfinite(tensor.reshape(tensor.shape[0], -1)).all(dim=1).cpu().numpy()
         for k in np.flatnonzero(~ok & self.alive):
             self.fail(
@@ -179,7 +180,6 @@ class PPOBatch:
         for t in range(T):
             act, act_t, logp, value, out = self.act(obs, self.steps)
             self._check_finite(out, "the policy output")
-            self._check_finite(value, "the value estimate")
             obs_buf[t] = torch.from_numpy(obs)
             act_buf[t] = act_t
             logp_buf[t] = logp
@@ -196,6 +196,7 @@ class PPOBatch:
                 rew[t][boot] += self.gamma * v_final[boot]
             obs = envs.obs
             self.steps += 1
+        self._check_finite(val_buf.transpose(0, 1), "the value estimate")
         with torch.no_grad():
             last = net.value(net.params, torch.from_numpy(envs.obs).to(dev))
         return Rollout(
@@ -239,10 +240,12 @@ class PPOBatch:
             x = x.transpose(0, 1)
             return x.reshape(k, -1, *x.shape[3:])
 
-        data = {
-            "obs": flat(ro.obs), "actions": flat(ro.actions), "logp": flat(ro.logp),
-            "values": flat(ro.values), "adv": flat(adv), "returns": flat(ret),
-        }
+        acts = flat(ro.actions).float()
+        acts = acts if acts.dim() == 3 else acts[..., None]
+        cols = [flat(ro.obs), acts] + [flat(x)[..., None] for x in (ro.logp, ro.values, adv, ret)]
+        table = torch.cat(cols, dim=2)  # (K, N, F): one gather per minibatch
+        d, na = ro.obs.shape[-1], acts.shape[-1]
+        split = [d, na, 1, 1, 1, 1]
         size = cfg.rollout_size
         done_steps = self.steps * cfg.n_envs
         progress = max(0.0, 1.0 - done_steps / float(self.budget))
@@ -255,7 +258,12 @@ class PPOBatch:
             perm = torch.from_numpy(np.argsort(u, axis=1, kind="stable")).to(self.device)
             for start in range(0, size, cfg.batch_size):
                 idx = perm[:, start : start + cfg.batch_size]
-                batch = {name: x[rows, idx] for name, x in data.items()}
+                parts = table[rows, idx].split(split, dim=2)
+                batch = {"obs": parts[0], "actions": parts[1] if net.continuous else parts[1][..., 0]}
+                batch.update(
+                    {n: x[..., 0] for n, x in zip(("logp", "values", "adv", "returns"), parts[2:],
+                                                  strict=True)}
+                )
                 loss, kl = self.losses(net.flat, batch, clip)
                 alive = torch.as_tensor(self.alive, device=self.device)
                 active = alive & ~stopped
@@ -269,7 +277,7 @@ class PPOBatch:
                     continue
                 total = torch.where(active, loss, torch.zeros_like(loss)).sum()
                 (grad,) = torch.autograd.grad(total, [net.flat])
-                self._check_finite(grad, "the gradient")
+                self._check_finite(grad.norm(dim=1, keepdim=True), "the gradient")
                 active &= torch.as_tensor(self.alive, device=self.device)
                 self._adam(grad, active, lr)
             if bool(stopped.all()):
@@ -277,18 +285,17 @@ class PPOBatch:
         self.updates += 1
 
     def _adam(self, grad: Any, active: Any, lr: float) -> None:
+        """Clip each active run's gradient to ``max_grad_norm`` and take its Adam step; inactive
+        runs keep their parameters and moments (per-row coefficients, all in place)."""
         torch = self.torch
-        cfg = self.cfg
         b1, b2 = ADAM_BETAS
         with torch.no_grad():
-            grad = torch.where(active[:, None], grad, torch.zeros_like(grad))
+            a = active[:, None].to(grad.dtype)
             norm = grad.norm(dim=1, keepdim=True)
-            grad = grad * torch.clamp(cfg.max_grad_norm / (norm + 1e-6), max=1.0)
-            a = active[:, None]
-            self.t += a.float()
-            m = torch.where(a, b1 * self.m + (1 - b1) * grad, self.m)
-            v = torch.where(a, b2 * self.v + (1 - b2) * grad * grad, self.v)
-            self.m, self.v = m, v
+            grad = grad * (torch.clamp(self.cfg.max_grad_norm / (norm + 1e-6), max=1.0) * a)
+            self.t += a
+            self.m.mul_(1.0 - (1.0 - b1) * a).add_(grad, alpha=1.0 - b1)  # β₁ on active rows
+            self.v.mul_(1.0 - (1.0 - b2) * a).addcmul_(grad, grad, value=1.0 - b2)
             tt = torch.clamp(self.t, min=1.0)
-            step = (m / (1 - b1**tt)) / (torch.sqrt(v / (1 - b2**tt)) + ADAM_EPS)
-            self.net.flat.sub_(torch.where(a, lr * step, torch.zeros_like(step)))
+            denom = (self.v / (1.0 - b2**tt)).sqrt_().add_(ADAM_EPS)
+            self.net.flat.sub_(self.m / denom * (lr * a / (1.0 - b1**tt)))
