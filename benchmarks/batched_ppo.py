@@ -31,11 +31,11 @@ from typing import Any
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("MKL_NUM_THREADS", "1")
 
-import torch  # noqa: E402
+import torch
 
-from rewardlab.study import EnvSpec, EvalSchedule, RunTask, TrueMetric, VariantSpec  # noqa: E402
-from rewardlab.study.trainers.ppo import PPOTrainer  # noqa: E402
-from rewardlab.study.trainers.ppo_zoo import ZOO, sb3_kwargs  # noqa: E402
+from rewardlab.study import EnvSpec, EvalSchedule, RunTask, TrueMetric, VariantSpec
+from rewardlab.study.trainers.ppo import PPOTrainer
+from rewardlab.study.trainers.ppo_zoo import ZOO, sb3_kwargs
 
 VARIANT = VariantSpec("env", {"terms": {"task": {"type": "env_reward"}}})
 

@@ -21,13 +21,13 @@ import time
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
+import numpy as np
+import torch
 
-from rewardlab.study import EnvSpec, EvalSchedule, RunTask, TrueMetric, VariantSpec  # noqa: E402
-from rewardlab.study.stats import iqm, stratified_bootstrap_ci  # noqa: E402
-from rewardlab.study.trainers.ppo import PPOTrainer  # noqa: E402
-from rewardlab.study.trainers.ppo_zoo import ZOO, sb3_kwargs  # noqa: E402
+from rewardlab.study import EnvSpec, EvalSchedule, RunTask, TrueMetric, VariantSpec
+from rewardlab.study.stats import iqm, stratified_bootstrap_ci
+from rewardlab.study.trainers.ppo import PPOTrainer
+from rewardlab.study.trainers.ppo_zoo import ZOO, sb3_kwargs
 
 VARIANT = VariantSpec("env", {"terms": {"task": {"type": "env_reward"}}})
 

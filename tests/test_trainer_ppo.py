@@ -5,6 +5,7 @@ named errors, GAE against SB3's buffer, the batched evaluator against ``evaluate
 from __future__ import annotations
 
 import math
+import re
 
 import gymnasium as gym
 import numpy as np
@@ -117,7 +118,8 @@ def test_nan_in_one_run_fails_only_that_run() -> None:
         bad.update(bad.collect(bad_envs))
     assert bad.errors[0] is None and bad.errors[2] is None
     assert bad.errors[1] is not None
-    assert "seed 1" in bad.errors[1] and "non-finite" in bad.errors[1] and "env step 0" in bad.errors[1]
+    err = bad.errors[1]
+    assert "seed 1" in err and "non-finite" in err and "env step 0" in err
     for k in (0, 2):  # the others trained exactly as without the failing run
         np.testing.assert_allclose(bad.net.flat[k].detach(), clean.net.flat[k].detach(), atol=1e-6)
 
@@ -182,7 +184,7 @@ def test_batched_evaluator_equals_evaluate_policy() -> None:
 
         ref = evaluate_policy(spec, reward, policy, 3, seed, TrueMetric("env_reward"), 77, 0.99)
         assert points[k] == ref
-        assert len(actions[k]) == 3 and len(actions[k][0]) == ref.episode_length or True
+        assert len(actions[k]) == 3
         assert sum(len(a) for a in actions[k]) == round(3 * ref.episode_length)
         assert all(isinstance(a, float) and a in (0.0, 1.0) for a in actions[k][0])
 
@@ -260,7 +262,7 @@ class DictObsEnv(MultiDiscreteEnv):
 @pytest.mark.parametrize(
     ("hp", "match"),
     [
-        ({"n_step": 64}, r"unknown hyperparameter 'n_step' \(trainer.n_step\); did you mean 'n_steps'"),
+        ({"n_step": 64}, r"hyperparameter 'n_step' \(trainer.n_step\); did you mean 'n_steps'"),
         ({"learning_rate": "fast"}, r"learning_rate must be a finite number, got 'fast'"),
         ({"clip_range": float("nan")}, r"clip_range must be a finite number, got nan"),
         ({"n_envs": 0}, r"n_envs must be a positive int, got 0"),
@@ -286,7 +288,7 @@ def test_unsupported_spaces_are_refused_before_training(cls: str, match: str) ->
     with pytest.raises(ConfigError, match=match):
         PPOTrainer().preflight([bad])
     (r,) = PPOTrainer().train_batch([bad])  # without preflight: a failed run naming the cause
-    assert r.status == "failed" and "MultiDiscrete" in r.error or "Dict" in r.error
+    assert r.status == "failed" and re.search(match, r.error)
 
 
 def test_cuda_is_refused_without_a_gpu() -> None:

@@ -11,8 +11,8 @@ Box and Discrete observations (one-hot). The batch changes nothing but speed: a 
 a function of its own task (its seed's streams for the initialization, the actions, the minibatch
 order and the envs), whatever else shares the batch.
 
-Hyperparameters: the study's ``[trainer]`` table, :class:`~rewardlab.study.trainers.ppo_config.PPOConfig`
-(SB3 ``PPO``'s names and defaults)::
+Hyperparameters: the study's ``[trainer]`` table,
+:class:`~rewardlab.study.trainers.ppo_config.PPOConfig` (SB3 ``PPO``'s names and defaults)::
 
     n_envs = 1            n_steps = 2048        batch_size = 64       n_epochs = 10
     learning_rate = 3e-4  learning_rate_schedule = "constant"        # or "linear"
@@ -190,7 +190,8 @@ class PPOTrainer:
         seeds = [int(t.seed) for t in tasks]
         labels = [f"run (variant {t.variant.name!r}, seed {t.seed})" for t in tasks]
         rewards = [t.variant.build_reward() for t in tasks]
-        pipelines, groups = [], []
+        pipelines: list[RewardPipeline] = []
+        groups: list[list[int]] = []
         shared: dict[str, int] = {}
         for k, t in enumerate(tasks):
             v = t.variant

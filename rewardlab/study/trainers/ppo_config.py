@@ -139,7 +139,7 @@ class PPOConfig:
                 raise bad(key, "a positive int")
         floats = ["learning_rate", "gae_lambda", "clip_range", "ent_coef", "vf_coef"]
         floats += ["max_grad_norm", "log_std_init"]
-        for key in floats + ["clip_range_vf", "target_kl"]:
+        for key in [*floats, "clip_range_vf", "target_kl"]:
             v = getattr(self, key)
             if v is None and key in ("clip_range_vf", "target_kl"):
                 continue

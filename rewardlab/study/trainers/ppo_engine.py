@@ -171,7 +171,8 @@ class PPOBatch:
         dev = self.device
         obs_buf = torch.zeros(T, k, n, d, device=dev)
         act_shape = (T, k, n, envs.info.n_actions) if net.continuous else (T, k, n)
-        act_buf = torch.zeros(act_shape, device=dev, dtype=torch.float32 if net.continuous else torch.long)
+        act_dtype = torch.float32 if net.continuous else torch.long
+        act_buf = torch.zeros(act_shape, device=dev, dtype=act_dtype)
         logp_buf = torch.zeros(T, k, n, device=dev)
         val_buf = torch.zeros(T, k, n, device=dev)
         rew = np.zeros((T, k, n), dtype=np.float32)
@@ -259,7 +260,8 @@ class PPOBatch:
             for start in range(0, size, cfg.batch_size):
                 idx = perm[:, start : start + cfg.batch_size]
                 parts = table[rows, idx].split(split, dim=2)
-                batch = {"obs": parts[0], "actions": parts[1] if net.continuous else parts[1][..., 0]}
+                actions = parts[1] if net.continuous else parts[1][..., 0]
+                batch = {"obs": parts[0], "actions": actions}
                 batch.update(
                     {n: x[..., 0] for n, x in zip(("logp", "values", "adv", "returns"), parts[2:],
                                                   strict=True)}

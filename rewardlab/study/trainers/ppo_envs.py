@@ -241,7 +241,7 @@ class RunEnvs:
                 final[r] = info.encode(raw_next)
                 done = te[sl] | tr[sl]
                 if done.any():
-                    for i in np.flatnonzero(done):
+                    for i in np.flatnonzero(done).tolist():
                         self.episodes[r].append(
                             {
                                 "step": self.steps[r],

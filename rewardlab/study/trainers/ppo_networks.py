@@ -32,6 +32,7 @@ Example:
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -88,7 +89,7 @@ class ActorCritic:
         sizes = [obs_dim, *net_arch]
         names: list[tuple[str, int, int, float]] = []
         for net, head, head_gain in (("pi", n_actions, 0.01), ("vf", 1, 1.0)):
-            for i, (a, b) in enumerate(zip(sizes[:-1], sizes[1:], strict=True)):
+            for i, (a, b) in enumerate(itertools.pairwise(sizes)):
                 names.append((f"{net}{i}", a, b, math.sqrt(2.0)))
             names.append((f"{net}{len(sizes) - 1}", sizes[-1], head, head_gain))
         per_run: dict[str, list[Any]] = {}
@@ -114,7 +115,8 @@ class ActorCritic:
             offset += math.prod(shape)
             rows.append(torch.stack(tensors).reshape(len(seeds), -1))
         flat = torch.cat(rows, dim=1).to(device=device, dtype=torch.float32)
-        return cls(flat.requires_grad_(True), layout, len(sizes), len(sizes), continuous, activation)
+        flat = flat.requires_grad_(True)
+        return cls(flat, layout, len(sizes), len(sizes), continuous, activation)
 
     @property
     def k(self) -> int:
