@@ -1,14 +1,15 @@
 """Evaluate the ``K`` policies of a PPO batch together, episode for episode as
 :func:`~rewardlab.study.trainers.evaluate.evaluate_policy` does.
 
-Run ``k`` evaluates on ``episodes`` envs of its own, each ``rl.wrap(spec.make(), reward_k,
-learner_gamma=γ, lint=False)`` and reset with
-:func:`~rewardlab.study.trainers.evaluate.episode_seed` ``(seed_k, i)`` for episode ``i`` — the
-same episodes, the same sums (``proxy_return = Σ info["reward_raw"]``,
-``env_return = Σ info["reward_env"]``, per-term returns, the last step's flags and info) — but all ``K × episodes`` episodes step in lockstep
-with one batched forward pass per step. With a deterministic schedule the action is the policy's
-mode (argmax; the Gaussian mean, clipped to the bounds when sent to the env); otherwise it is
-sampled from each run's evaluation stream. The envs are built once and reused at every point.
+Run ``k`` evaluates on ``episodes`` envs of its own, each
+``rl.wrap(spec.make(), reward_k, learner_gamma=γ, lint=False)`` and reset with
+:func:`~rewardlab.study.trainers.evaluate.episode_seed` ``(seed_k, i)`` for episode ``i``: the
+same episodes and the same sums (``proxy_return = Σ info["reward_raw"]``,
+``env_return = Σ info["reward_env"]``, per-term returns, the last step's flags and info), but
+all ``K × episodes`` episodes step in lockstep with one batched forward pass per step. With a
+deterministic schedule the action is the policy's mode (argmax; the Gaussian mean, clipped to
+the bounds when sent to the env); otherwise it is sampled from each run's evaluation stream.
+The envs are built once and reused at every point.
 """
 
 from __future__ import annotations
