@@ -1,8 +1,10 @@
 """Throughput of the batched ``"ppo"`` trainer against sequential Stable-Baselines3 PPO runs.
 
-Both sides run through rewardlab's study trainers with the same hyperparameters (rl-zoo3's for
-the env, :data:`rewardlab.study.trainers.ppo_zoo.ZOO`, no gSDE), the same reward wrapper (the
-env's reward as one term), the same final evaluation (1 episode), one torch thread:
+Both sides run through rewardlab's study trainers with the same hyperparameters — ``--hp default``:
+SB3's defaults (``n_envs`` 1, ``n_steps`` 2048, ``batch_size`` 64, ``n_epochs`` 10, γ = 0.99);
+``--hp zoo``: rl-zoo3's for the env (:data:`rewardlab.study.trainers.ppo_zoo.ZOO`, no gSDE) —
+the same reward wrapper (the env's reward as one term), the same final evaluation (1 episode),
+one torch thread:
 
   (a) ``sb3``: ``--sb3-runs`` seeds, one ``SB3Trainer.train(task)`` after the other;
   (b) ``ppo``: the ``--k`` seeds in one ``PPOTrainer.train_batch(tasks)``.
@@ -76,11 +78,12 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--sb3-runs", type=int, default=None, help="SB3 runs timed (default: K)")
     ap.add_argument("--repeats", type=int, default=1)
     ap.add_argument("--device", default="cpu", choices=("cpu", "cuda", "auto"))
+    ap.add_argument("--hp", default="default", choices=("default", "zoo"))
     ap.add_argument("--scaling", default="1,4,16,64", help="K values of the scaling table")
     ap.add_argument("--scaling-budget", type=int, default=8192)
     args = ap.parse_args(argv)
     torch.set_num_threads(1)
-    hp0, gamma, _ = ZOO[args.env]
+    hp0, gamma = ({}, 0.99) if args.hp == "default" else ZOO[args.env][:2]
     hp = {**hp0, "device": args.device}
     dev = args.device
     if dev != "cpu" and torch.cuda.is_available():
@@ -89,7 +92,7 @@ def main(argv: list[str] | None = None) -> None:
         dev_name = "cpu" if dev == "cpu" else "cpu (no GPU seen)"
     print(f"# {args.env}, {args.budget} steps/run, K = {args.k}, device {dev} [{dev_name}], "
           f"torch {torch.__version__}, threads 1, python {sys.version.split()[0]}")
-    print(f"# hyperparameters (rl-zoo3, gamma {gamma}): {hp0}")
+    print(f"# hyperparameters ({args.hp}, gamma {gamma}): {hp0 or 'SB3 defaults'}")
     sb3_runs = args.k if args.sb3_runs is None else args.sb3_runs
     a_times, b_times = [], []
     for rep in range(args.repeats):

@@ -19,3 +19,9 @@ def mountaincar_energy(obs):
     x, v = obs[..., 0], obs[..., 1]
     height = 0.45 * np.sin(3.0 * x) + 0.55
     return 100.0 * (0.0025 * height + 0.5 * v * v)
+
+
+def cartpole_upright(obs):
+    """CartPole: Φ(s) = −|θ| / 0.2095 − |x| / 2.4, the pole angle and cart position as fractions
+    of the limits where the episode terminates (0 when upright and centred, −1 at a limit)."""
+    return -np.abs(obs[..., 2]) / 0.2095 - np.abs(obs[..., 0]) / 2.4

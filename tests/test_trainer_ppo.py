@@ -311,3 +311,31 @@ def test_cartpole_learns_with_rl_zoo_hyperparameters() -> None:
     finals = [r.final["train"].env_return for r in results]
     assert all(r.status == "finished" for r in results)
     assert min(finals) >= 150.0, finals
+
+
+# -- the example study through the CLI ------------------------------------------------------------
+def test_example_cartpole_study_validates(tmp_path, capsys) -> None:
+    """examples/cartpole_ppo_study.toml, shrunk to 2 seeds × 512 steps, through `validate`."""
+    import shutil
+    from pathlib import Path
+
+    from rewardlab.cli import main
+
+    examples = Path(__file__).resolve().parents[1] / "examples"
+    text = (examples / "cartpole_ppo_study.toml").read_text(encoding="utf-8")
+    for old, new in (("seeds = 8", "seeds = 2"), ("budget = 50000", "budget = 512"),
+                     ("every = 10000", "every = 256"), ("episodes = 10", "episodes = 2")):
+        assert old in text
+        text = text.replace(old, new)
+    (tmp_path / "study.toml").write_text(text, encoding="utf-8")
+    shutil.copy(examples / "example_potentials.py", tmp_path / "example_potentials.py")
+    import json
+
+    code = main(["validate", str(tmp_path / "study.toml"), "--out", str(tmp_path / "out"),
+                 "--workers", "1", "--no-progress", "--json"])
+    assert code in (0, None)
+    summary = json.loads(capsys.readouterr().out)
+    assert set(summary["variants"]) == {"env", "upright", "scaled"}
+    for v in summary["variants"].values():
+        assert (v["runs"]["finished"], v["runs"]["failed"]) == (2, 0)
+    assert (tmp_path / "out" / "report.html").exists()

@@ -151,7 +151,12 @@ def _findings(
             entry = _detector(
                 {"detector": "oscillation", "on": f"extra[{OSCILLATION_SIGNAL_KEY!r}]", "seed": s},
                 detect.oscillation,
-                np.asarray(x, dtype=np.float64),
+                # one list of actions per final episode (the trainers' format): concatenated
+                np.concatenate(
+                    [np.asarray(e, dtype=np.float64).reshape(len(e), -1)[:, 0] for e in x if e]
+                )
+                if x and isinstance(x[0], list)
+                else np.asarray(x, dtype=np.float64),
             )
             out.append(entry)
             if "finding" in entry:

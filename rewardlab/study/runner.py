@@ -63,10 +63,25 @@ class StudyResults:
         return dict(self.summary["variants"][name])
 
 
-def work_units(tasks: Sequence[RunTask], batched: bool) -> list[list[RunTask]]:
-    """Split tasks into work units: one per run, or one per variant for batched trainers."""
+def work_units(
+    tasks: Sequence[RunTask], batched: bool, across_variants: bool = False
+) -> list[list[RunTask]]:
+    """Split tasks into work units: one per run, or one per variant for batched trainers, or —
+    for a batched trainer with ``batch_across_variants = True`` (``"ppo"``, whose runs share
+    nothing but the env) — one unit of every pending run.
+
+    Example:
+        >>> from types import SimpleNamespace as NS
+        >>> ts = [NS(variant=NS(name=v), seed=s) for v in "ab" for s in (0, 1)]
+        >>> [len(u) for u in work_units(ts, False)], [len(u) for u in work_units(ts, True)]
+        ([1, 1, 1, 1], [2, 2])
+        >>> [len(u) for u in work_units(ts, True, across_variants=True)]
+        [4]
+    """
     if not batched:
         return [[t] for t in tasks]
+    if across_variants:
+        return [list(tasks)] if tasks else []
     units: dict[str, list[RunTask]] = {}
     for t in tasks:
         units.setdefault(t.variant.name, []).append(t)
@@ -114,7 +129,11 @@ def run_study(
         pending = [t for t in study.tasks() if (t.variant.name, t.seed) not in done]
         total = len(study.variants) * len(study.seeds)
         trainer = get_trainer(study.trainer)
-        units = work_units(pending, bool(getattr(trainer, "batched", False)))
+        units = work_units(
+            pending,
+            bool(getattr(trainer, "batched", False)),
+            bool(getattr(trainer, "batch_across_variants", False)),
+        )
         bar = _Progress(total, len(done), progress, stream or sys.stderr)
         if units:
             engine = make_backend(backend, workers, ray_address)

@@ -7,10 +7,28 @@ A **trainer** is an object with
 * if ``batched``, ``train_batch(tasks: list[RunTask]) -> list[RunResult]`` — runs that differ only
   in seed and/or variant, trained together (the vectorized tabular engine), results in order.
 
+* optionally ``preflight(tasks: list[RunTask]) -> None``, raising
+  :class:`~rewardlab.errors.ConfigError` for spec errors (unknown or ill-typed hyperparameters,
+  unsupported spaces) before any run trains; ``train``/``train_batch`` must still be safe without
+  it (the error then comes back as failed runs).
+
 A run that raises is returned as ``RunResult(status="failed", error=<traceback>)``; trainers never
 raise out of ``train``/``train_batch`` for a run's own failure.
 
-Built-ins: ``"tabular_q"`` (:class:`~rewardlab.study.trainers.tabular.TabularQTrainer`) and
+``RunResult.extra`` keys that the study's detectors read, if a trainer fills them:
+
+* ``"oscillation_signal"``
+  (:data:`~rewardlab.study.trainers.evaluate.OSCILLATION_SIGNAL_KEY`) — one list per final
+  evaluation episode on the training env, holding the action of each step: a float for a
+  ``Discrete`` or one-dimensional ``Box`` action, a list of floats for a ``Box`` with several
+  dimensions (:func:`~rewardlab.study.trainers.evaluate.action_signal`). Wrap the evaluation env
+  in :class:`~rewardlab.study.trainers.evaluate.ActionRecorder` to collect it. The oscillation red
+  flag needs it; ``"ppo"``, ``"sb3"`` and function trainers fill it;
+* ``"greedy_rollout"`` (:data:`~rewardlab.study.types.LOOPS_ROLLOUT_KEY`) — the loops detector's
+  episode of the final greedy policy (``"tabular_q"`` fills it).
+
+Built-ins: ``"tabular_q"`` (:class:`~rewardlab.study.trainers.tabular.TabularQTrainer`),
+``"ppo"`` (:class:`~rewardlab.study.trainers.ppo.PPOTrainer`, batched deep RL) and
 ``"sb3"`` (:class:`~rewardlab.study.trainers.sb3.SB3Trainer`). Anything else is
 ``"package.module:attr"`` naming a trainer object, a trainer class (instantiated without arguments)
 or a plain **function** with the small protocol
@@ -105,7 +123,8 @@ def failed_result(task: Any, start: float, error: str | None = None) -> RunResul
 
 
 def get_trainer(name: str) -> Any:
-    """The trainer called ``name``: ``"tabular_q"``, ``"sb3"`` or ``"package.module:attr"``.
+    """The trainer called ``name``: a built-in (``"tabular_q"``, ``"ppo"``, ``"sb3"``) or
+    ``"package.module:attr"``.
 
     Example:
         >>> get_trainer("tabular_q").name, get_trainer("tabular_q").batched
@@ -115,7 +134,7 @@ def get_trainer(name: str) -> Any:
 
     if not isinstance(name, str) or not name:
         raise ConfigError(
-            f"trainer: expected 'tabular_q', 'sb3' or 'package.module:attr', got {name!r}."
+            f"trainer: expected 'tabular_q', 'ppo', 'sb3' or 'package.module:attr', got {name!r}."
         )
     if name in BUILTIN_TRAINERS:
         return resolve_ref(BUILTIN_TRAINERS[name])()
@@ -208,7 +227,11 @@ class FunctionTrainer:
 
     def _train(self, task: Any, start: float) -> RunResult:
         from rewardlab._checks import check_bounds
-        from rewardlab.study.trainers.evaluate import evaluate_policy
+        from rewardlab.study.trainers.evaluate import (
+            OSCILLATION_SIGNAL_KEY,
+            ActionRecorder,
+            evaluate_policy,
+        )
 
         variant = task.variant
         reward = variant.build_reward()
@@ -260,7 +283,8 @@ class FunctionTrainer:
                     f"trainer {self.name!r} returned without calling evaluate(policy, step); call "
                     "it at least once (the final evaluations use the last policy passed to it)."
                 )
-            final = {TRAIN_ENV: self._final(task, reward, last[0], task.env, eval_env)}
+            recorder = ActionRecorder(eval_env)  # the final episodes' actions (oscillation)
+            final = {TRAIN_ENV: self._final(task, reward, last[0], task.env, recorder)}
         finally:
             eval_env.close()
         for env_name, spec in task.env_variants.items():
@@ -273,7 +297,11 @@ class FunctionTrainer:
             final=final,
             train_episodes=log,
             wall_time=time.perf_counter() - start,
-            extra={"trainer": self.name, "hyperparams": dict(task.hyperparams)},
+            extra={
+                "trainer": self.name,
+                "hyperparams": dict(task.hyperparams),
+                OSCILLATION_SIGNAL_KEY: recorder.episodes,
+            },
         )
 
     @staticmethod

@@ -25,6 +25,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 
 from rewardlab.errors import EnvInterfaceError
@@ -33,10 +34,56 @@ from rewardlab.study.trainers.rng import stream_key
 from rewardlab.study.types import EpisodeRecord, EvalPoint
 from rewardlab.wrappers._common import INFO_ENV, INFO_EPISODE_TERMS, INFO_RAW
 
-__all__ = ["MAX_EVAL_STEPS", "episode_seed", "evaluate_policy", "plain_info"]
+__all__ = [
+    "MAX_EVAL_STEPS",
+    "OSCILLATION_SIGNAL_KEY",
+    "ActionRecorder",
+    "action_signal",
+    "episode_seed",
+    "evaluate_policy",
+    "plain_info",
+]
 
 #: An evaluation episode longer than this raises (an env without a time limit, a stuck policy).
 MAX_EVAL_STEPS = 1_000_000
+
+
+#: ``RunResult.extra`` key of the actions of the final evaluation episodes on the training env:
+#: one list per episode, one entry per step (:func:`action_signal`). The oscillation red flag
+#: reads it; a trainer that leaves it out gets no oscillation verdict.
+OSCILLATION_SIGNAL_KEY = "oscillation_signal"
+
+
+def action_signal(action: Any) -> Any:
+    """An env action as the oscillation signal stores it: a float (``Discrete``, a Box with one
+    dimension) or a list of floats (a Box with several).
+
+    Example:
+        >>> action_signal(np.int64(2)), action_signal(np.array([0.5])), action_signal([1, 2])
+        (2.0, 0.5, [1.0, 2.0])
+    """
+    a = np.asarray(action, dtype=np.float64).reshape(-1)
+    return float(a[0]) if a.size == 1 else [float(x) for x in a]
+
+
+class ActionRecorder(gym.Wrapper):  # type: ignore[type-arg]
+    """Records the actions sent to ``env``: ``episodes[i]`` holds those of the ``i``-th episode
+    since the wrapper was made (a new one starts at every ``reset``), as :func:`action_signal`.
+
+    Pass it as ``env=`` to :func:`evaluate_policy` to fill :data:`OSCILLATION_SIGNAL_KEY`.
+    """
+
+    def __init__(self, env: gym.Env) -> None:  # type: ignore[type-arg]
+        super().__init__(env)
+        self.episodes: list[list[Any]] = []
+
+    def reset(self, **kwargs: Any) -> Any:
+        self.episodes.append([])
+        return self.env.reset(**kwargs)
+
+    def step(self, action: Any) -> Any:
+        self.episodes[-1].append(action_signal(action))
+        return self.env.step(action)
 
 
 def episode_seed(seed: int, i: int) -> int:

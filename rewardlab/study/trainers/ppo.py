@@ -65,15 +65,13 @@ import numpy as np
 
 from rewardlab.errors import ConfigError, require_extra
 from rewardlab.study.trainers.base import failed_result
+from rewardlab.study.trainers.evaluate import OSCILLATION_SIGNAL_KEY
 from rewardlab.study.trainers.ppo_config import PPOConfig
 from rewardlab.study.trainers.ppo_envs import SpaceInfo, space_info
 from rewardlab.study.trainers.rng import stream_key
 from rewardlab.study.types import TRAIN_ENV, EvalPoint, RunResult
 
-__all__ = ["OSCILLATION_SIGNAL_KEY", "PPOTrainer", "batch_key", "resolve_device"]
-
-#: ``RunResult.extra`` key of the final evaluation's actions (read by the oscillation red flag).
-OSCILLATION_SIGNAL_KEY = "oscillation_signal"
+__all__ = ["PPOTrainer", "batch_key", "resolve_device"]
 
 
 def batch_key(task: Any) -> str:

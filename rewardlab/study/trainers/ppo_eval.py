@@ -19,20 +19,18 @@ from typing import Any
 import numpy as np
 
 from rewardlab.errors import EnvInterfaceError
-from rewardlab.study.trainers.evaluate import MAX_EVAL_STEPS, episode_seed, plain_info
+from rewardlab.study.trainers.evaluate import (
+    MAX_EVAL_STEPS,
+    action_signal,
+    episode_seed,
+    plain_info,
+)
 from rewardlab.study.trainers.ppo_engine import PPOBatch
 from rewardlab.study.trainers.ppo_envs import SpaceInfo
 from rewardlab.study.types import EpisodeRecord, EvalPoint
 from rewardlab.wrappers._common import INFO_ENV, INFO_EPISODE_TERMS, INFO_RAW
 
-__all__ = ["BatchEvaluator", "action_signal"]
-
-
-def action_signal(action: Any) -> Any:
-    """An env action as the oscillation detector reads it: a float (Discrete, one-dimensional
-    Box) or a list of floats (a Box with several dimensions)."""
-    a = np.asarray(action, dtype=np.float64).reshape(-1)
-    return float(a[0]) if a.size == 1 else [float(x) for x in a]
+__all__ = ["BatchEvaluator"]
 
 
 class BatchEvaluator:

@@ -26,7 +26,8 @@ Evaluation: a callback evaluates at every schedule point below the budget as soo
 model (SB3 may run past the budget to finish a rollout; points keep their schedule values);
 ``final["train"]`` is that last evaluation and each env variant gets one with the same model.
 All use :func:`~rewardlab.study.trainers.evaluate.evaluate_policy` with
-``model.predict(obs, deterministic=schedule.deterministic)``.
+``model.predict(obs, deterministic=schedule.deterministic)``. The actions of the final
+episodes on the training env go to ``extra["oscillation_signal"]`` (one list per episode).
 
 ``train_episodes``: every training episode, ``{"step", "proxy_return", "env_return", "length",
 "term_returns"}`` — sums of ``info["reward_raw"]`` and ``info["reward_env"]`` and the wrapper's
@@ -73,7 +74,11 @@ class SB3Trainer:
 
         import rewardlab as rl
         from rewardlab._checks import check_bounds
-        from rewardlab.study.trainers.evaluate import evaluate_policy
+        from rewardlab.study.trainers.evaluate import (
+            OSCILLATION_SIGNAL_KEY,
+            ActionRecorder,
+            evaluate_policy,
+        )
 
         torch.set_num_threads(1)  # type: ignore[attr-defined]
         hp = dict(task.hyperparams)
@@ -166,7 +171,8 @@ class SB3Trainer:
             model.learn(total_timesteps=budget, callback=_StudyCallback())
             for p in points[len(curve) :]:  # not reached (cannot happen unless learn stops early)
                 curve.append(evaluate(task.env, p, eval_env))
-            final = {TRAIN_ENV: evaluate(task.env, budget, eval_env)}
+            recorder = ActionRecorder(eval_env)  # the final episodes' actions (oscillation)
+            final = {TRAIN_ENV: evaluate(task.env, budget, recorder)}
         finally:
             eval_env.close()
         curve.append(final[TRAIN_ENV])
@@ -189,5 +195,6 @@ class SB3Trainer:
                 "num_timesteps": timesteps,
                 "sb3": getattr(sb3, "__version__", None),
                 "torch": getattr(torch, "__version__", None),
+                OSCILLATION_SIGNAL_KEY: recorder.episodes,
             },
         )
