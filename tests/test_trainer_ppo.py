@@ -339,3 +339,23 @@ def test_example_cartpole_study_validates(tmp_path, capsys) -> None:
     for v in summary["variants"].values():
         assert (v["runs"]["finished"], v["runs"]["failed"]) == (2, 0)
     assert (tmp_path / "out" / "report.html").exists()
+
+
+def test_progress_is_reported_per_rollout() -> None:
+    seen: list[int] = []
+    tasks = [task(s, budget=100) for s in (0, 1)]  # rollouts of 64 steps: 64, then 36 (capped)
+    results = PPOTrainer().train_batch(tasks, progress=seen.append)
+    assert [r.status for r in results] == ["finished", "finished"]
+    assert seen == [2 * 64, 2 * 36]
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_backend_hands_unit_progress_to_the_runner(workers: int) -> None:
+    """In this process and from worker processes (a manager queue) alike."""
+    from rewardlab.study.backends import LocalBackend, pack_unit
+
+    seen: list[int] = []
+    units = [pack_unit([task(s, budget=100)]) for s in (0, 1)]
+    out = list(LocalBackend(workers).run(units, on_progress=seen.append))
+    assert len(out) == 2 and all(r["status"] == "finished" for u in out for r in u)
+    assert sorted(seen) == [36, 36, 64, 64]

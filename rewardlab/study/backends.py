@@ -40,8 +40,13 @@ def _init_worker() -> None:
         os.environ.setdefault(var, "1")
 
 
-def execute_unit(payload: bytes) -> list[dict[str, Any]]:
-    """Train one work unit; returns the runs' results as plain dicts (never raises)."""
+def execute_unit(payload: bytes, progress: Any = None) -> list[dict[str, Any]]:
+    """Train one work unit; returns the runs' results as plain dicts (never raises).
+
+    ``progress``: a callable or a queue (``put``) that a trainer with ``reports_progress = True``
+    (``"ppo"``) is given as ``train_batch(tasks, progress=...)``; it receives the run-steps done
+    since its last call, as the units train.
+    """
     import cloudpickle
 
     base_dirs, blob = cloudpickle.loads(payload)
@@ -53,7 +58,10 @@ def execute_unit(payload: bytes) -> list[dict[str, Any]]:
         from rewardlab.study.trainers import get_trainer
 
         trainer = get_trainer(tasks[0].trainer)
-        if getattr(trainer, "batched", False):
+        report = getattr(progress, "put", progress)
+        if report is not None and getattr(trainer, "reports_progress", False):
+            results = trainer.train_batch(tasks, progress=report)
+        elif getattr(trainer, "batched", False):
             results = trainer.train_batch(tasks)
         else:
             results = [trainer.train(t) for t in tasks]
@@ -85,11 +93,17 @@ class LocalBackend:
         self.workers = _workers(workers)
         self._pool: Any = None
 
-    def run(self, payloads: Sequence[bytes]) -> Iterator[list[dict[str, Any]]]:
-        """Yield each unit's results as soon as it finishes (in completion order)."""
+    def run(
+        self, payloads: Sequence[bytes], on_progress: Any = None
+    ) -> Iterator[list[dict[str, Any]]]:
+        """Yield each unit's results as soon as it finishes (in completion order).
+
+        ``on_progress(run_steps)`` is called in this process as units report run-steps (through
+        a manager queue from the worker processes).
+        """
         if self.workers == 1:
             for p in payloads:
-                yield execute_unit(p)
+                yield execute_unit(p, on_progress)
             return
         import multiprocessing
         from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -101,10 +115,17 @@ class LocalBackend:
             initializer=_init_worker,
         )
         completed = False
+        manager = queue = None
+        if on_progress is not None:
+            manager = multiprocessing.get_context("spawn").Manager()
+            queue = manager.Queue()
         try:
-            pending = {self._pool.submit(execute_unit, p) for p in payloads}
+            pending = {self._pool.submit(execute_unit, p, queue) for p in payloads}
             while pending:
-                done, pending = wait(pending, return_when=FIRST_COMPLETED)
+                done, pending = wait(
+                    pending, timeout=None if queue is None else 0.5, return_when=FIRST_COMPLETED
+                )
+                _drain(queue, on_progress)
                 for fut in done:
                     try:
                         result = fut.result()
@@ -120,6 +141,8 @@ class LocalBackend:
             completed = True
         finally:  # interrupted (Ctrl-C, an error, the caller stopped): kill the units in flight
             self.shutdown(kill=not completed)
+            if manager is not None:
+                manager.shutdown()
 
     def shutdown(self, *, kill: bool = False) -> None:
         """Stop the workers, dropping units not started (finished ones are already recorded).
@@ -150,8 +173,11 @@ class RayBackend:
         self.address = address or os.environ.get("RAY_ADDRESS") or None
         self._started = False
 
-    def run(self, payloads: Sequence[bytes]) -> Iterator[list[dict[str, Any]]]:
-        """Yield each unit's results as soon as it finishes."""
+    def run(
+        self, payloads: Sequence[bytes], on_progress: Any = None
+    ) -> Iterator[list[dict[str, Any]]]:
+        """Yield each unit's results as soon as it finishes (``on_progress`` is not called:
+        progress advances per finished unit)."""
         ray: Any = require_extra("ray", "ray", "the Ray backend")
         if not ray.is_initialized():
             if self.address:
@@ -186,6 +212,20 @@ class RayBackend:
 
             ray.shutdown()
             self._started = False
+
+
+def _drain(queue: Any, on_progress: Any) -> None:
+    """Hand every progress report waiting in ``queue`` to ``on_progress``."""
+    if queue is None:
+        return
+    import queue as queue_mod
+
+    while True:
+        try:
+            n = queue.get_nowait()
+        except (queue_mod.Empty, EOFError, OSError):
+            return
+        on_progress(n)
 
 
 def _workers(workers: int | None) -> int:

@@ -134,12 +134,12 @@ def run_study(
             bool(getattr(trainer, "batched", False)),
             bool(getattr(trainer, "batch_across_variants", False)),
         )
-        bar = _Progress(total, len(done), progress, stream or sys.stderr)
+        bar = _Progress(total, len(done), progress, stream or sys.stderr, study.budget)
         if units:
             engine = make_backend(backend, workers, ray_address)
             payloads = [pack_unit(u) for u in units]
             try:
-                for unit_results in engine.run(payloads):
+                for unit_results in engine.run(payloads, on_progress=bar.run_steps):
                     results = [_checked(RunResult.from_dict(d)) for d in unit_results]
                     store.record(results)
                     ran += len(results)
@@ -332,8 +332,13 @@ _VERIFY_MAX_BYTES = 512 * 2**20  # dense (S, A, S) tables up to 512 MiB are veri
 class _Progress:
     """Runs done / total with an ETA: rich's progress bar if installed, else plain lines."""
 
-    def __init__(self, total: int, done: int, enabled: bool, stream: TextIO) -> None:
+    def __init__(
+        self, total: int, done: int, enabled: bool, stream: TextIO, budget: int = 1
+    ) -> None:
         self.total, self.done, self.enabled, self.stream = total, done, enabled, stream
+        self.budget = max(1, int(budget))
+        self.partial = 0.0  # runs' worth of run-steps reported by units still training
+        self._last_line = 0.0
         self.start, self.start_done = time.perf_counter(), done
         self.failed = 0
         self._rich: Any = None
@@ -366,8 +371,20 @@ class _Progress:
         self._rich.start()
         self._task = self._rich.add_task("runs", total=total, completed=done)
 
+    def run_steps(self, n: int) -> None:
+        """A unit reports ``n`` run-steps done (trainers with ``reports_progress``)."""
+        self.partial += n / self.budget
+        if not self.enabled:
+            return
+        shown = self.done + min(self.partial, self.total - self.done)
+        if self._rich is not None:
+            self._rich.update(self._task, completed=shown)
+        elif time.perf_counter() - self._last_line > 5.0:
+            self._line()
+
     def advance(self, results: Sequence[RunResult]) -> None:
         self.done += len(results)
+        self.partial = max(0.0, self.partial - len(results))
         self.failed += sum(r.status == "failed" for r in results)
         if not self.enabled:
             return
@@ -377,8 +394,9 @@ class _Progress:
             self._line()
 
     def _line(self) -> None:
+        self._last_line = time.perf_counter()
         elapsed = time.perf_counter() - self.start
-        new = self.done - self.start_done
+        new = self.done + self.partial - self.start_done
         eta = "?" if new == 0 else f"{elapsed / new * (self.total - self.done):.0f}s"
         failed = f", {self.failed} failed" if self.failed else ""
         print(

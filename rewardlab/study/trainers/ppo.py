@@ -112,6 +112,8 @@ class PPOTrainer:
     batched = True
     #: the runner may put the variants that share an env into one work unit.
     batch_across_variants = True
+    #: ``train_batch`` takes ``progress`` (run-steps done, reported after every rollout).
+    reports_progress = True
 
     def preflight(self, tasks: list[Any]) -> None:
         """Refuse spec errors before training: hyperparameters (unknown keys with a close
@@ -153,8 +155,12 @@ class PPOTrainer:
         """One run (a batch of one)."""
         return self.train_batch([task])[0]
 
-    def train_batch(self, tasks: list[Any]) -> list[RunResult]:
-        """Train ``tasks`` (grouped by :func:`batch_key`), results in the order given."""
+    def train_batch(self, tasks: list[Any], progress: Any = None) -> list[RunResult]:
+        """Train ``tasks`` (grouped by :func:`batch_key`), results in the order given.
+
+        ``progress(n)``, if given, is called after every rollout with the run-steps it added
+        (live runs × steps, up to each run's budget): the study's progress bar moves with it.
+        """
         groups: dict[str, list[int]] = {}
         for i, t in enumerate(tasks):
             groups.setdefault(batch_key(t), []).append(i)
@@ -163,7 +169,7 @@ class PPOTrainer:
             group = [tasks[i] for i in idx]
             start = time.perf_counter()
             try:
-                results = self._train_group(group, start)
+                results = self._train_group(group, start, progress)
             except Exception:
                 err = traceback.format_exc()
                 results = [failed_result(t, start, err) for t in group]
@@ -171,7 +177,7 @@ class PPOTrainer:
                 out[i] = r
         return [r for r in out if r is not None]
 
-    def _train_group(self, tasks: list[Any], start: float) -> list[RunResult]:
+    def _train_group(self, tasks: list[Any], start: float, progress: Any) -> list[RunResult]:
         torch: Any = require_extra("torch", "torch", "trainer 'ppo'")
         from rewardlab._checks import check_bounds
         from rewardlab.pipeline import RewardPipeline
@@ -232,8 +238,11 @@ class PPOTrainer:
         try:
             done_points = 0
             for _ in range(cfg.updates(budget)):
+                before = batch.steps * cfg.n_envs
                 rollout = batch.collect(envs)
                 steps = batch.steps * cfg.n_envs
+                if progress is not None:
+                    progress(int(batch.alive.sum()) * (min(steps, budget) - before))
                 while done_points < len(points) and steps >= points[done_points]:
                     self._record(curves, train_eval.run(batch, points[done_points], metric, det)[0])
                     done_points += 1
