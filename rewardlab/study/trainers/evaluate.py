@@ -66,14 +66,14 @@ def action_signal(action: Any) -> Any:
     return float(a[0]) if a.size == 1 else [float(x) for x in a]
 
 
-class ActionRecorder(gym.Wrapper):  # type: ignore[type-arg]
+class ActionRecorder(gym.Wrapper):
     """Records the actions sent to ``env``: ``episodes[i]`` holds those of the ``i``-th episode
     since the wrapper was made (a new one starts at every ``reset``), as :func:`action_signal`.
 
     Pass it as ``env=`` to :func:`evaluate_policy` to fill :data:`OSCILLATION_SIGNAL_KEY`.
     """
 
-    def __init__(self, env: gym.Env) -> None:  # type: ignore[type-arg]
+    def __init__(self, env: gym.Env) -> None:
         super().__init__(env)
         self.episodes: list[list[Any]] = []
 
