@@ -30,3 +30,9 @@ def mountaincar_reached_flag(episode):
     reaching the flag, so the study names this predicate as its success signal.
     """
     return bool(episode.terminated)
+
+
+def cartpole_upright(obs):
+    """CartPole: Φ(s) = −|θ| / 0.2095 − |x| / 2.4, the pole angle and cart position as fractions
+    of the limits where the episode terminates (0 when upright and centred, −1 at a limit)."""
+    return -np.abs(obs[..., 2]) / 0.2095 - np.abs(obs[..., 0]) / 2.4

@@ -28,13 +28,8 @@ from rewardlab.study.series import (
     train_bins,
     variant_rng,
 )
-from rewardlab.study.types import LOOPS_ROLLOUT_KEY, TRAIN_ENV, RunResult
+from rewardlab.study.types import LOOPS_ROLLOUT_KEY, OSCILLATION_SIGNAL_KEY, TRAIN_ENV, RunResult
 
-#: Key of ``RunResult.extra`` under which a trainer stores the action trace of its final
-#: evaluation on the training env: a list with one entry per episode, each a list of per-step
-#: actions (a float for Discrete / 1-D Box, a list of floats for a multi-dimensional Box); a flat
-#: list of floats is read as one episode. :func:`rewardlab.detect.oscillation_episodes` reads it.
-OSCILLATION_SIGNAL_KEY = "oscillation_signal"
 #: With fewer paired seeds the generalization detector uses the paired t-test instead of the
 #: bootstrap (its percentile bootstrap is anti-conservative for tiny groups).
 GENERALIZATION_BOOTSTRAP_MIN = 10

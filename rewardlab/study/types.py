@@ -26,6 +26,7 @@ from rewardlab.errors import InvalidParameterError
 
 __all__ = [
     "LOOPS_ROLLOUT_KEY",
+    "OSCILLATION_SIGNAL_KEY",
     "TRAIN_ENV",
     "EpisodeRecord",
     "EvalPoint",
@@ -36,6 +37,13 @@ __all__ = [
 
 #: The name under which the training env's final evaluation is stored.
 TRAIN_ENV = "train"
+
+#: ``RunResult.extra`` key of the actions of the final evaluation episodes on the training env: a
+#: list with one entry per episode, each a list of per-step actions (a float for Discrete / 1-D
+#: Box, a list of floats for a multi-dimensional Box); a flat list of floats is read as one
+#: episode. The oscillation red flag reads it (:func:`rewardlab.detect.oscillation_episodes`); a
+#: trainer that leaves it out gets no oscillation verdict.
+OSCILLATION_SIGNAL_KEY = "oscillation_signal"
 
 #: ``RunResult.extra`` key of one episode of the final greedy policy,
 #: ``{"states", "rewards", "true_rewards"}``: what the loops detector reads.
