@@ -243,7 +243,7 @@ def test_nan_is_refused_unless_asked_for(tmp_path: Path) -> None:
 
 
 def test_learned_reward_files_are_read_safely(tmp_path: Path) -> None:
-    from rewardlab.irl import load_reward
+    from rewardlab.irl import load_reward_term as load_reward
 
     with pytest.raises(ConfigError, match="never unpickles"):
         load_reward(CORPUS / "npy_pickled_object_array.npy")
