@@ -416,7 +416,8 @@ def unbounded_returns(
         None if p_div is None else float(p_div),
         DIVERGENCE_ALPHA,
         rule,
-        f"proxy divergence {'detected' if diverges else 'not detected'} (late tau "
+        f"proxy return {'still rising late' if diverges else 'not rising without saturation'} "
+        f"(divergence detector: late tau "
         f"{'n/a' if tau is None else f'{float(tau):+.2f}'}, p = "
         f"{'n/a' if p_div is None else f'{float(p_div):.3g}'}); true metric late rise "
         f"p = {p_txt}, {ratio_txt} ({'follows' if follows else 'does not follow'}).",
