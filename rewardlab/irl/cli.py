@@ -22,7 +22,6 @@ not, 2 on bad input.
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 from typing import Any
 
@@ -30,6 +29,7 @@ import numpy as np
 
 from rewardlab.cli_utils import key_value_pairs, load_tabular_mdp
 from rewardlab.errors import ConfigError
+from rewardlab.jsonable import dumps
 
 __all__ = ["register", "run"]
 
@@ -175,9 +175,9 @@ def run(args: argparse.Namespace) -> int:
         "evaluation": None if ev is None else ev.to_dict(),
         "files": files,
     }
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    (out / "summary.json").write_text(dumps(summary, indent=2))
     if args.json:
-        print(json.dumps(summary, indent=2))
+        print(dumps(summary, indent=2))
     else:
         print(res.summary())
         if ev is not None:

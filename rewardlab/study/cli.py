@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 from typing import Any
@@ -104,7 +103,9 @@ def _finish(summary: dict[str, Any], report: Path | None, as_json: bool) -> None
     from rewardlab.report import terminal_table
 
     if as_json:
-        print(json.dumps(summary, indent=2, default=str))
+        from rewardlab.jsonable import dumps
+
+        print(dumps(summary, indent=2))
         return
     print(terminal_table(summary))
     if report is not None:

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
 
+from rewardlab.jsonable import dumps
 from rewardlab.study.backends import make_backend, pack_unit
 from rewardlab.study.envspec import RunTask
 from rewardlab.study.spec import Study
@@ -129,9 +130,9 @@ def _run_study(
     ran = 0
     try:
         if study.verify and not store.has_meta("verify"):
-            store.set_meta("verify", json.dumps(verify_variants(study)))
+            store.set_meta("verify", dumps(verify_variants(study)))
         if not store.has_meta("diagnose"):
-            store.set_meta("diagnose", json.dumps(diagnose_variants(study), allow_nan=False))
+            store.set_meta("diagnose", dumps(diagnose_variants(study)))
         done = store.finished_keys()
         pending = [t for t in study.tasks() if (t.variant.name, t.seed) not in done]
         total = len(study.variants) * len(study.seeds)

@@ -16,11 +16,11 @@ not, 2 on bad input.
 from __future__ import annotations
 
 import argparse
-import json
 from typing import Any
 
 from rewardlab.cli_utils import key_value_pairs, load_tabular_mdp, resolve_cli_ref
 from rewardlab.errors import ConfigError
+from rewardlab.jsonable import dumps
 
 __all__ = ["register", "run"]
 
@@ -56,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
     else:
         report = invariance(mdp, shaping=_resolve(args.shaping, "--shaping"), tol=args.tol)
     if args.json:
-        print(json.dumps(report.to_dict(), indent=2))
+        print(dumps(report.to_dict(), indent=2))
     else:
         print(f"rewardlab verify: {args.source} ({mdp.n_states} states, {mdp.n_actions} actions)")
         print(report.summary())
