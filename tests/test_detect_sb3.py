@@ -8,6 +8,7 @@ import pytest
 import rewardlab as rl
 
 
+@pytest.mark.slow
 def test_sb3_callback_feeds_a_monitor_during_training():
     pytest.importorskip("stable_baselines3")
     from stable_baselines3 import A2C

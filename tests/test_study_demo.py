@@ -13,6 +13,7 @@ from rewardlab.cli import main
 from rewardlab.study.store import Store
 
 
+@pytest.mark.slow
 def test_demo_writes_report_with_its_sections_and_numbers(tmp_path, capsys):
     out = tmp_path / "demo"
     assert main(["demo", "--out", str(out), "--workers", "2"]) == 0

@@ -139,6 +139,7 @@ def test_two_workers_give_the_same_results_as_one(tmp_path):
     assert comparable(one.results) == comparable(two.results)
 
 
+@pytest.mark.slow
 def test_ray_backend_equals_local(tmp_path):
     pytest.importorskip("ray")
     study = tiny_study(seeds=2)
