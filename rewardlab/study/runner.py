@@ -30,6 +30,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from rewardlab.errors import ConfigError
+from rewardlab.jsonable import dumps
 from rewardlab.study.backends import make_backend, pack_unit
 from rewardlab.study.envspec import RunTask
 from rewardlab.study.spec import Study
@@ -182,9 +183,9 @@ def _run_study(
         if resumed:
             preflight_trainer(trainer, pending, study.source)
         if study.verify and not store.has_meta("verify"):
-            store.set_meta("verify", json.dumps(verify_variants(study)))
+            store.set_meta("verify", dumps(verify_variants(study)))
         if not store.has_meta("diagnose"):
-            store.set_meta("diagnose", json.dumps(diagnose_variants(study), allow_nan=False))
+            store.set_meta("diagnose", dumps(diagnose_variants(study)))
         total = len(study.variants) * len(study.seeds)
         units = work_units(
             pending,

@@ -16,13 +16,13 @@ not, 2 on bad input.
 from __future__ import annotations
 
 import argparse
-import json
 from typing import Any
 
 import numpy as np
 
 from rewardlab.cli_utils import key_value_pairs, load_tabular_mdp, resolve_cli_ref
 from rewardlab.errors import ConfigError
+from rewardlab.jsonable import dumps
 
 __all__ = ["register", "run"]
 
@@ -72,7 +72,7 @@ def run(args: argparse.Namespace) -> int:
     else:
         report = invariance(mdp, shaping=_resolve(args.shaping, "--shaping", mdp), tol=args.tol)
     if args.json:
-        print(json.dumps(report.to_dict(), indent=2))
+        print(dumps(report.to_dict(), indent=2))
     else:
         print(f"rewardlab verify: {args.source} ({mdp.n_states} states, {mdp.n_actions} actions)")
         print(report.summary())
