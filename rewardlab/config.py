@@ -219,7 +219,10 @@ def reward_from_dict(
 
 def _show(value: Any, limit: int = 80) -> str:
     """``repr(value)``, shortened to ``limit`` characters for a one-line message."""
-    text = repr(value)
+    try:
+        text = repr(value)
+    except ValueError:  # an int too long to print
+        return f"<a {type(value).__name__} too long to print>"
     return text if len(text) <= limit else f"{text[: limit - 5]}...{text[-2:]}"
 
 

@@ -132,7 +132,10 @@ def key_path(prefix: str, key: object) -> str:
 
 
 def _show(value: object, limit: int = 60) -> str:
-    text = repr(value)
+    try:
+        text = repr(value)
+    except ValueError:  # an int too long to print
+        return f"<a {type(value).__name__} too long to print>"
     return text if len(text) <= limit else f"{text[: limit - 5]}...{text[-2:]}"
 
 
@@ -148,6 +151,10 @@ def parse_toml(text: str, source: str) -> dict[str, Any]:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{source}: not valid TOML: {_one_line(exc)}.") from exc
+    except ValueError as exc:  # e.g. an integer of more than 4300 digits
+        raise ConfigError(
+            f"{source}: a value cannot be read: {_one_line(exc)[:160]}. Write a shorter number."
+        ) from exc
     except RecursionError:
         raise ConfigError(
             f"{source}: arrays or tables nested too deeply to parse (the limit is "
@@ -174,9 +181,11 @@ def parse_yaml(text: str, source: str) -> Any:
         loader = _strict_safe_loader(yaml, base)(text)
         loader.source = source
         try:
-            return loader.get_single_data()
+            data = loader.get_single_data()
         finally:
             loader.dispose()
+        check_config_tree(data, source)
+        return data
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
@@ -219,6 +228,18 @@ def _strict_safe_loader(yaml: Any, base: type) -> type:
                         )
                     seen[key] = line
             return super().construct_mapping(node, deep=deep)
+
+        def construct_object(self, node: Any, deep: bool = False) -> Any:
+            try:
+                return super().construct_object(node, deep=deep)
+            except ConfigError:
+                raise
+            except (ValueError, TypeError, OverflowError) as exc:  # !!int abc, 2020-13-45, ...
+                value = node.value if isinstance(node, yaml.ScalarNode) else node.tag
+                raise ConfigError(
+                    f"{self.source}: line {node.start_mark.line + 1}: cannot read "
+                    f"{_show(value)} as {node.tag.rsplit(':', 1)[-1]}: {_one_line(exc)[:120]}."
+                ) from exc
 
     return StrictSafeLoader
 
@@ -335,7 +356,8 @@ def _check_yaml_events(events: Any, source: str, yaml: Any) -> None:
 
 
 def check_config_tree(data: Any, source: str) -> None:
-    """Refuse parsed config data nested deeper than :data:`MAX_NESTING_DEPTH` or too large.
+    """Refuse parsed config data nested deeper than :data:`MAX_NESTING_DEPTH`, too large, or
+    holding anything but strings, numbers, booleans, lists and tables (no dates, sets, bytes).
 
     Walks iteratively (no recursion), so any depth that the parser produced is safe to check.
     """
@@ -351,6 +373,17 @@ def check_config_tree(data: Any, source: str) -> None:
                 ".npy file and name it instead."
             )
         if not isinstance(value, (Mapping, list, tuple)):
+            if isinstance(value, int) and not -(2**63) <= value < 2**64:
+                raise ConfigError(
+                    f"{source}: {path or '<root>'}: an integer of {value.bit_length()} bits; "
+                    "rewardlab files hold 64-bit integers. Use a smaller number or a float."
+                )
+            if value is not None and not isinstance(value, (str, int, float, bool)):
+                raise ConfigError(
+                    f"{source}: {path or '<root>'}: a {type(value).__name__} value "
+                    f"({_show(value)}); rewardlab files hold only strings, numbers, booleans, "
+                    "lists and tables. Quote it to make it a string."
+                )
             continue
         if depth >= MAX_NESTING_DEPTH:
             raise ConfigError(
@@ -362,6 +395,11 @@ def check_config_tree(data: Any, source: str) -> None:
         seen.add(id(value))
         if isinstance(value, Mapping):
             for k, v in value.items():
+                if not isinstance(k, (str, int, float, bool)) and k is not None:
+                    raise ConfigError(
+                        f"{source}: {path or '<root>'}: a key of type {type(k).__name__} "
+                        f"({_show(k)}); keys are strings or numbers."
+                    )
                 stack.append((v, key_path(path, k), depth + 1))
         else:
             for i, v in enumerate(value):

@@ -222,13 +222,22 @@ def mutated_docs(draw: st.DrawFn, docs: st.SearchStrategy[dict[str, Any]]) -> di
     return doc
 
 
+SNIPPETS = [
+    b"!!int abc", b"!!float x", b"!!python/object/apply:os.system [ls]", b"*undefined",
+    b"&a [*a]", b"2020-13-45", b"1979-05-27T07:32:00Z", b"07:32:00", b"!!set {a}",
+    b"!!binary AAAA", b"0b" + b"1" * 5000, b"9" * 5000, b"[" * 200, b"{a = 1, a = 2}",
+    b"<<: *x", b"? [1]\n: 2", b"\x00", b"\xff\xfe", b'"\\ud800"', b"nan", b"-inf", b"\t",
+]  # fmt: skip
+"""Fragments that TOML and YAML parsers treat specially, inserted by :func:`mutated_bytes`."""
+
+
 @st.composite
 def mutated_bytes(draw: st.DrawFn, data: bytes) -> bytes:
-    """``data`` with 1–3 byte-level corruptions."""
+    """``data`` with 1–3 byte-level corruptions (random bytes or :data:`SNIPPETS`)."""
     buf = bytearray(data)
     for _ in range(draw(st.integers(min_value=1, max_value=3))):
         n = len(buf)
-        op = draw(st.sampled_from(["truncate", "delete", "insert", "flip", "duplicate"]))
+        op = draw(st.sampled_from(["truncate", "delete", "insert", "flip", "duplicate", "snippet"]))
         i = draw(st.integers(min_value=0, max_value=max(n - 1, 0)))
         j = draw(st.integers(min_value=i, max_value=max(n, i)))
         if op == "truncate":
@@ -241,6 +250,8 @@ def mutated_bytes(draw: st.DrawFn, data: bytes) -> bytes:
             buf[i] = draw(st.integers(min_value=0, max_value=255))
         elif op == "duplicate":
             buf[j:j] = buf[i:j]
+        elif op == "snippet":
+            buf[i:i] = draw(st.sampled_from(SNIPPETS))
     return bytes(buf)
 
 

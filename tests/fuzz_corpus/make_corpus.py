@@ -90,12 +90,22 @@ def main() -> None:
     files["reward_huge_int.yaml"] = (
         b"terms:\n  t: {type: action_cost, scale: " + b"9" * 400 + b"}\n"
     )
+    scale = b'terms:\n  t: {type: action_cost, scale: %s}\n'
+    files["reward_yaml_bad_int_tag.yaml"] = scale % b"!!int abc"
+    files["reward_yaml_impossible_date.yaml"] = scale % b"2020-13-45"
+    files["reward_yaml_date_value.yaml"] = scale % b"2020-01-01"
+    files["reward_yaml_set_value.yaml"] = scale % b"!!set {a, b}"
+    files["reward_yaml_binary_value.yaml"] = scale % b"!!binary AAAA"
+    files["reward_yaml_20000_bit_integer.yaml"] = scale % (b"0b" + b"1" * 20000)
+    files["reward_toml_5000_digit_integer.toml"] = OK_TERMS.encode() + b"weight = " + b"9" * 5000
+    files["reward_toml_datetime_value.toml"] = OK_TERMS.encode() + b"weight = 1979-05-27\n"
     files["reward_npy_is_pickle.toml"] = (
         b'[terms.t]\ntype = "table_reward"\ntable = "npy_pickled_object_array.npy"\n'
     )
     # study files
     files["study_non_utf8.toml"] = STUDY.encode() + b'name = "\xff\xfe"\n'
     files["study_deep_nested_array.toml"] = STUDY.encode() + b"gamma = " + b"[" * 3000 + b"]" * 3000
+    files["study_datetime_budget.toml"] = STUDY.replace("= 200", "= 07:32:00").encode()
     files["study_not_toml.toml"] = b"\x00\x01\x02 binary junk\n"
     files["study_clip_is_a_boolean.toml"] = STUDY.encode() + b"clip = false\n"
     files["study_variants_not_a_table.toml"] = b'variants = 3\n[env]\nid = "FrozenLake-v1"\n'

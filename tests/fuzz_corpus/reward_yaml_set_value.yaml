@@ -1,0 +1,2 @@
+terms:
+  t: {type: action_cost, scale: !!set {a, b}}
