@@ -336,3 +336,23 @@ def test_yaml_duplicate_keys_as_yaml_defines_them(text: str, message: str) -> No
 def test_yaml_keys_that_only_look_alike_are_distinct() -> None:
     assert parse_yaml('1: a\n"1": b\n', "s") == {1: "a", "1": "b"}
     assert parse_yaml("b: &b {x: 1}\nm: {<<: *b, x: 2}\n", "s")["m"] == {"x": 2}
+
+
+@pytest.mark.parametrize(
+    ("flag", "shape", "message"),
+    [
+        ("--true-reward", (7,), "needs a reward table of shape (5,), (5, 4) or (5, 4, 5), got (7"),
+        ("--features", (3, 2), "needs state features (5, F) or state-action features (5, 4, F)"),
+    ],
+)
+def test_irl_arrays_for_another_mdp_are_refused_before_training(
+    tmp_path: Path, flag: str, shape: tuple[int, ...], message: str
+) -> None:
+    np.save(tmp_path / "x.npy", np.zeros(shape))
+    code, out, err = run_cli(
+        ["irl", "--env", str(CORPUS / "map_valid_chain.txt"),
+         "--demos", str(CORPUS / "demos_valid.npz"), "--out", str(tmp_path / "o"),
+         flag, str(tmp_path / "x.npy")]
+    )  # fmt: skip
+    assert code == 2 and f"{flag} {tmp_path / 'x.npy'}: this MDP" in err and message in err
+    assert out == "" and not (tmp_path / "o" / "reward.npz").exists()

@@ -59,7 +59,15 @@ def _features(spec: str, mdp: Any) -> np.ndarray:
             f"rewardlab irl: --features must be 'onehot', 'onehot-sa' or an existing .npy file, "
             f"got {spec!r}."
         )
-    return np.asarray(load_npy(path, f"{_PROG}: --features"), dtype=np.float64)
+    arr = np.asarray(load_npy(path, f"{_PROG}: --features"), dtype=np.float64)
+    s, a = mdp.n_states, mdp.n_actions
+    state_features = arr.ndim == 2 and arr.shape[0] == s
+    if not state_features and not (arr.ndim == 3 and arr.shape[:2] == (s, a)):
+        raise ConfigError(
+            f"{_PROG}: --features {spec}: this MDP ({s} states, {a} actions) needs state "
+            f"features ({s}, F) or state-action features ({s}, {a}, F), got {arr.shape}."
+        )
+    return arr
 
 
 def _horizon(text: str | None, demos: Any) -> int | None:
@@ -89,7 +97,14 @@ def _true_reward(spec: str, mdp: Any) -> Any:
             f"rewardlab irl: --true-reward must be 'env', 'none' or an existing .npy file, got "
             f"{spec!r}."
         )
-    return np.asarray(load_npy(path, f"{_PROG}: --true-reward"), dtype=np.float64)
+    arr = np.asarray(load_npy(path, f"{_PROG}: --true-reward"), dtype=np.float64)
+    s, a = mdp.n_states, mdp.n_actions
+    if arr.shape not in ((s,), (s, a), (s, a, s)):
+        raise ConfigError(
+            f"{_PROG}: --true-reward {spec}: this MDP ({s} states, {a} actions) needs a reward "
+            f"table of shape ({s},), ({s}, {a}) or ({s}, {a}, {s}), got {arr.shape}."
+        )
+    return arr
 
 
 def _out_dir(text: str) -> Path:
@@ -143,6 +158,7 @@ def run(args: argparse.Namespace) -> int:
     demos = Demonstrations.load(args.demos)
     horizon = _horizon(args.horizon, demos)
     features = _features(args.features, mdp)
+    true_r = _true_reward(args.true_reward, mdp)  # read and checked before any training
     res = maxent(
         mdp,
         features,
@@ -156,7 +172,6 @@ def run(args: argparse.Namespace) -> int:
         occupancy_tol=args.occupancy_tol,
         grad_tol=args.grad_tol,
     )
-    true_r = _true_reward(args.true_reward, mdp)
     ev = res.evaluate(true_r) if true_r is not None else None
     files = {
         "reward": str(res.save(out / "reward.npz")),
