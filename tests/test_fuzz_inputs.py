@@ -35,7 +35,7 @@ import rewardlab as rl
 from rewardlab.files import load_npy, load_npz
 from rewardlab.irl.demos import Demonstrations
 from rewardlab.mdp import load_gridworld
-from rewardlab.study.spec import Study, load_study
+from rewardlab.study.spec import Study
 
 _DEEP = int(os.environ.get("REWARDLAB_FUZZ_EXAMPLES", "0"))
 FUZZ = settings(
@@ -110,7 +110,7 @@ def test_corrupted_reward_bytes(work: Path, data: st.DataObject, doc: dict, fmt:
 @given(doc=study_docs())
 def test_valid_study_files_load_as_written(work: Path, doc: dict) -> None:
     path = _write(work / "study.toml", to_toml(doc))
-    study, error = outcome(load_study, path)
+    study, error = outcome(rl.load_study, path)
     assert error is None, f"{error}\n{path.read_text()}"
     assert isinstance(study, Study)
     assert len(study.seeds) == doc["seeds"] and study.budget == doc["budget"]
@@ -121,7 +121,7 @@ def test_valid_study_files_load_as_written(work: Path, doc: dict) -> None:
 @given(doc=mutated_docs(study_docs()))
 def test_mutated_study_documents(work: Path, doc: dict) -> None:
     path = _write(work / "mutated_study.toml", to_toml(doc))
-    study, error = outcome(load_study, path)
+    study, error = outcome(rl.load_study, path)
     if error is None:
         assert isinstance(study, Study)
         return
@@ -134,7 +134,7 @@ def test_mutated_study_documents(work: Path, doc: dict) -> None:
 def test_corrupted_study_bytes(work: Path, data: st.DataObject, doc: dict) -> None:
     path = work / "corrupt_study.toml"
     path.write_bytes(data.draw(mutated_bytes(to_toml(doc).encode())))
-    study, error = outcome(load_study, path)
+    study, error = outcome(rl.load_study, path)
     assert error is not None or isinstance(study, Study)
 
 
