@@ -8,10 +8,11 @@ is (key path, line, array member), the bad value and the fix. Work is bounded be
 * a text file is refused when it is larger than :data:`MAX_TEXT_BYTES` (checked with ``stat``,
   before reading) or not UTF-8 (the message gives the byte offset and line);
 * a parsed TOML or YAML document is refused when nested deeper than :data:`MAX_NESTING_DEPTH` or
-  holding more than :data:`MAX_CONFIG_VALUES` values. YAML aliases are counted as what they
-  expand to, on the node graph *before* any Python object is built, so an alias bomb ("billion
-  laughs") is refused without expanding; a recursive alias is refused; a key given twice in one
-  mapping is an error, not last-one-wins;
+  holding more than :data:`MAX_CONFIG_VALUES` values, or holding anything but strings, numbers
+  (64-bit integers), booleans, lists and tables. YAML aliases count as what they expand to, in
+  size and in depth, on the event stream *before* any Python object is built, so an alias bomb
+  ("billion laughs") is refused without expanding; a recursive alias is refused; a key given
+  twice in one mapping is an error, not last-one-wins;
 * an array file is read with ``allow_pickle=False`` (rewardlab never unpickles: a pickle can run
   code) after its header is checked: object, structured, string or complex dtypes are refused, a
   declared shape of more than :data:`MAX_ARRAY_ELEMENTS` elements is refused before anything is
@@ -248,7 +249,8 @@ class _Frame:
     """An open YAML sequence or mapping while its events stream past."""
 
     __slots__ = (
-        "anchor", "expect_key", "is_map", "key", "keys", "line", "n_children", "path", "size",
+        "anchor", "expect_key", "height", "is_map", "key", "keys", "line", "n_children", "path",
+        "size",
     )  # fmt: skip
 
     def __init__(self, is_map: bool, path: str, anchor: str | None, line: int) -> None:
@@ -257,6 +259,7 @@ class _Frame:
         self.anchor = anchor
         self.line = line
         self.size = 1
+        self.height = 1  # levels of nesting in this value, itself included, aliases expanded
         self.n_children = 0
         self.expect_key = is_map  # mappings alternate key, value, key, value, ...
         self.key: str | None = None  # the key whose value comes next (mappings)
@@ -268,6 +271,7 @@ def _check_yaml_events(events: Any, source: str, yaml: Any) -> None:
     stack: list[_Frame] = []
     resolver = yaml.resolver.Resolver()
     sizes: dict[str, int] = {}
+    heights: dict[str, int] = {}
     open_anchors: set[str] = set()
 
     def line_of(event: Any) -> int:
@@ -280,7 +284,7 @@ def _check_yaml_events(events: Any, source: str, yaml: Any) -> None:
         label = top.key if top.key is not None else "?"
         return key_path(top.path, label)
 
-    def add(size: int, path: str, line: int) -> None:
+    def add(size: int, path: str, line: int, height: int = 0) -> None:
         if size > MAX_CONFIG_VALUES:
             raise ConfigError(
                 f"{source}: {path or '<root>'} (line {line}) expands to {size} values, more than "
@@ -291,6 +295,7 @@ def _check_yaml_events(events: Any, source: str, yaml: Any) -> None:
             return
         top = stack[-1]
         top.size += size
+        top.height = max(top.height, height + 1)
         if top.size > MAX_CONFIG_VALUES:
             add(top.size, top.path, top.line)
         if top.is_map:
@@ -316,7 +321,8 @@ def _check_yaml_events(events: Any, source: str, yaml: Any) -> None:
             if frame.anchor is not None:
                 open_anchors.discard(frame.anchor)
                 sizes[frame.anchor] = frame.size
-            add(frame.size, frame.path, frame.line)
+                heights[frame.anchor] = frame.height
+            add(frame.size, frame.path, frame.line, frame.height)
         elif isinstance(event, (yaml.ScalarEvent, yaml.AliasEvent)):
             top = stack[-1] if stack else None
             if isinstance(event, yaml.AliasEvent):
@@ -328,8 +334,16 @@ def _check_yaml_events(events: Any, source: str, yaml: Any) -> None:
                         "instead."
                     )
                 size = sizes.get(event.anchor, 1)
+                height = heights.get(event.anchor, 0)
+                if len(stack) + height > MAX_NESTING_DEPTH:
+                    path = child_path() if stack else "<root>"
+                    raise ConfigError(
+                        f"{source}: {path} (line {line_of(event)}): the alias *{event.anchor} "
+                        f"nests {len(stack) + height} levels deep once expanded, more than "
+                        f"{MAX_NESTING_DEPTH}; flatten the file."
+                    )
             else:
-                size = 1
+                size, height = 1, 0
                 if event.anchor is not None:
                     sizes[event.anchor] = 1
             if top is not None and top.is_map and top.expect_key:
@@ -352,7 +366,7 @@ def _check_yaml_events(events: Any, source: str, yaml: Any) -> None:
                 top.key = label
                 top.expect_key = False
                 continue
-            add(size, child_path() if stack else "", line_of(event))
+            add(size, child_path() if stack else "", line_of(event), height)
 
 
 def check_config_tree(data: Any, source: str) -> None:

@@ -356,3 +356,12 @@ def test_irl_arrays_for_another_mdp_are_refused_before_training(
     )  # fmt: skip
     assert code == 2 and f"{flag} {tmp_path / 'x.npy'}: this MDP" in err and message in err
     assert out == "" and not (tmp_path / "o" / "reward.npz").exists()
+
+
+def test_yaml_depth_counts_aliases_expanded() -> None:
+    """A chain of aliases, each one level deeper, nests as deep as it expands, not as it reads."""
+    chain = "a0: &a0 [1]\n" + "".join(f"a{i}: &a{i} [*a{i - 1}]\n" for i in range(1, 31))
+    assert _depth(parse_yaml(chain, "s")["a30"]) == 31  # 31 lists under the top-level table
+    chain += "a31: &a31 [*a30]\n"
+    with pytest.raises(ConfigError, match=r"s: a31\[0\] \(line 32\): the alias \*a30 nests 33"):
+        parse_yaml(chain, "s")

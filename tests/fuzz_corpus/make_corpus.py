@@ -83,6 +83,8 @@ def main() -> None:
     files["reward_yaml_1e9_element_table.yaml"] = (
         b"\n".join(table) + b"\nterms:\n  t: {type: table_reward, table: *r8}\n"
     )
+    chain = "a0: &a0 [1]\n" + "".join(f"a{i}: &a{i} [*a{i - 1}]\n" for i in range(1, 1000))
+    files["reward_yaml_alias_chain_1000_deep.yaml"] = (chain + "terms: {t: *a999}\n").encode()
     files["reward_yaml_recursive_alias.yaml"] = b"terms: &t\n  loop: *t\n"
     files["reward_yaml_python_object.yaml"] = b"terms: !!python/object/apply:os.system [echo hi]\n"
     files["reward_yaml_deep_nesting.yaml"] = b"terms: " + b"[" * 3000 + b"]" * 3000 + b"\n"
