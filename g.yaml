@@ -1,3 +1,0 @@
-terms:
-  t: {type: env_reward}
-  t: {type: action_cost}
