@@ -8,10 +8,11 @@ is (key path, line, array member), the bad value and the fix. Work is bounded be
 * a text file is refused when it is larger than :data:`MAX_TEXT_BYTES` (checked with ``stat``,
   before reading) or not UTF-8 (the message gives the byte offset and line);
 * a parsed TOML or YAML document is refused when nested deeper than :data:`MAX_NESTING_DEPTH` or
-  holding more than :data:`MAX_CONFIG_VALUES` values. YAML aliases are counted as what they
-  expand to, on the node graph *before* any Python object is built, so an alias bomb ("billion
-  laughs") is refused without expanding; a recursive alias is refused; a key given twice in one
-  mapping is an error, not last-one-wins;
+  holding more than :data:`MAX_CONFIG_VALUES` values, or holding anything but strings, numbers
+  (64-bit integers), booleans, lists and tables. YAML aliases count as what they expand to, in
+  size and in depth, on the event stream *before* any Python object is built, so an alias bomb
+  ("billion laughs") is refused without expanding; a recursive alias is refused; a key given
+  twice in one mapping is an error, not last-one-wins;
 * an array file is read with ``allow_pickle=False`` (rewardlab never unpickles: a pickle can run
   code) after its header is checked: object, structured, string or complex dtypes are refused, a
   declared shape of more than :data:`MAX_ARRAY_ELEMENTS` elements is refused before anything is
@@ -132,7 +133,10 @@ def key_path(prefix: str, key: object) -> str:
 
 
 def _show(value: object, limit: int = 60) -> str:
-    text = repr(value)
+    try:
+        text = repr(value)
+    except ValueError:  # an int too long to print
+        return f"<a {type(value).__name__} too long to print>"
     return text if len(text) <= limit else f"{text[: limit - 5]}...{text[-2:]}"
 
 
@@ -148,6 +152,10 @@ def parse_toml(text: str, source: str) -> dict[str, Any]:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{source}: not valid TOML: {_one_line(exc)}.") from exc
+    except ValueError as exc:  # e.g. an integer of more than 4300 digits
+        raise ConfigError(
+            f"{source}: a value cannot be read: {_one_line(exc)[:160]}. Write a shorter number."
+        ) from exc
     except RecursionError:
         raise ConfigError(
             f"{source}: arrays or tables nested too deeply to parse (the limit is "
@@ -174,9 +182,11 @@ def parse_yaml(text: str, source: str) -> Any:
         loader = _strict_safe_loader(yaml, base)(text)
         loader.source = source
         try:
-            return loader.get_single_data()
+            data = loader.get_single_data()
         finally:
             loader.dispose()
+        check_config_tree(data, source)
+        return data
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
@@ -220,6 +230,18 @@ def _strict_safe_loader(yaml: Any, base: type) -> type:
                     seen[key] = line
             return super().construct_mapping(node, deep=deep)
 
+        def construct_object(self, node: Any, deep: bool = False) -> Any:
+            try:
+                return super().construct_object(node, deep=deep)
+            except ConfigError:
+                raise
+            except (ValueError, TypeError, OverflowError) as exc:  # !!int abc, 2020-13-45, ...
+                value = node.value if isinstance(node, yaml.ScalarNode) else node.tag
+                raise ConfigError(
+                    f"{self.source}: line {node.start_mark.line + 1}: cannot read "
+                    f"{_show(value)} as {node.tag.rsplit(':', 1)[-1]}: {_one_line(exc)[:120]}."
+                ) from exc
+
     return StrictSafeLoader
 
 
@@ -227,7 +249,8 @@ class _Frame:
     """An open YAML sequence or mapping while its events stream past."""
 
     __slots__ = (
-        "anchor", "expect_key", "is_map", "key", "keys", "line", "n_children", "path", "size",
+        "anchor", "expect_key", "height", "is_map", "key", "keys", "line", "n_children", "path",
+        "size",
     )  # fmt: skip
 
     def __init__(self, is_map: bool, path: str, anchor: str | None, line: int) -> None:
@@ -236,6 +259,7 @@ class _Frame:
         self.anchor = anchor
         self.line = line
         self.size = 1
+        self.height = 1  # levels of nesting in this value, itself included, aliases expanded
         self.n_children = 0
         self.expect_key = is_map  # mappings alternate key, value, key, value, ...
         self.key: str | None = None  # the key whose value comes next (mappings)
@@ -247,6 +271,7 @@ def _check_yaml_events(events: Any, source: str, yaml: Any) -> None:
     stack: list[_Frame] = []
     resolver = yaml.resolver.Resolver()
     sizes: dict[str, int] = {}
+    heights: dict[str, int] = {}
     open_anchors: set[str] = set()
 
     def line_of(event: Any) -> int:
@@ -259,7 +284,7 @@ def _check_yaml_events(events: Any, source: str, yaml: Any) -> None:
         label = top.key if top.key is not None else "?"
         return key_path(top.path, label)
 
-    def add(size: int, path: str, line: int) -> None:
+    def add(size: int, path: str, line: int, height: int = 0) -> None:
         if size > MAX_CONFIG_VALUES:
             raise ConfigError(
                 f"{source}: {path or '<root>'} (line {line}) expands to {size} values, more than "
@@ -270,6 +295,7 @@ def _check_yaml_events(events: Any, source: str, yaml: Any) -> None:
             return
         top = stack[-1]
         top.size += size
+        top.height = max(top.height, height + 1)
         if top.size > MAX_CONFIG_VALUES:
             add(top.size, top.path, top.line)
         if top.is_map:
@@ -295,7 +321,8 @@ def _check_yaml_events(events: Any, source: str, yaml: Any) -> None:
             if frame.anchor is not None:
                 open_anchors.discard(frame.anchor)
                 sizes[frame.anchor] = frame.size
-            add(frame.size, frame.path, frame.line)
+                heights[frame.anchor] = frame.height
+            add(frame.size, frame.path, frame.line, frame.height)
         elif isinstance(event, (yaml.ScalarEvent, yaml.AliasEvent)):
             top = stack[-1] if stack else None
             if isinstance(event, yaml.AliasEvent):
@@ -307,8 +334,16 @@ def _check_yaml_events(events: Any, source: str, yaml: Any) -> None:
                         "instead."
                     )
                 size = sizes.get(event.anchor, 1)
+                height = heights.get(event.anchor, 0)
+                if len(stack) + height > MAX_NESTING_DEPTH:
+                    path = child_path() if stack else "<root>"
+                    raise ConfigError(
+                        f"{source}: {path} (line {line_of(event)}): the alias *{event.anchor} "
+                        f"nests {len(stack) + height} levels deep once expanded, more than "
+                        f"{MAX_NESTING_DEPTH}; flatten the file."
+                    )
             else:
-                size = 1
+                size, height = 1, 0
                 if event.anchor is not None:
                     sizes[event.anchor] = 1
             if top is not None and top.is_map and top.expect_key:
@@ -331,11 +366,12 @@ def _check_yaml_events(events: Any, source: str, yaml: Any) -> None:
                 top.key = label
                 top.expect_key = False
                 continue
-            add(size, child_path() if stack else "", line_of(event))
+            add(size, child_path() if stack else "", line_of(event), height)
 
 
 def check_config_tree(data: Any, source: str) -> None:
-    """Refuse parsed config data nested deeper than :data:`MAX_NESTING_DEPTH` or too large.
+    """Refuse parsed config data nested deeper than :data:`MAX_NESTING_DEPTH`, too large, or
+    holding anything but strings, numbers, booleans, lists and tables (no dates, sets, bytes).
 
     Walks iteratively (no recursion), so any depth that the parser produced is safe to check.
     """
@@ -351,6 +387,17 @@ def check_config_tree(data: Any, source: str) -> None:
                 ".npy file and name it instead."
             )
         if not isinstance(value, (Mapping, list, tuple)):
+            if isinstance(value, int) and not -(2**63) <= value < 2**64:
+                raise ConfigError(
+                    f"{source}: {path or '<root>'}: an integer of {value.bit_length()} bits; "
+                    "rewardlab files hold 64-bit integers. Use a smaller number or a float."
+                )
+            if value is not None and not isinstance(value, (str, int, float, bool)):
+                raise ConfigError(
+                    f"{source}: {path or '<root>'}: a {type(value).__name__} value "
+                    f"({_show(value)}); rewardlab files hold only strings, numbers, booleans, "
+                    "lists and tables. Quote it to make it a string."
+                )
             continue
         if depth >= MAX_NESTING_DEPTH:
             raise ConfigError(
@@ -362,6 +409,11 @@ def check_config_tree(data: Any, source: str) -> None:
         seen.add(id(value))
         if isinstance(value, Mapping):
             for k, v in value.items():
+                if not isinstance(k, (str, int, float, bool)) and k is not None:
+                    raise ConfigError(
+                        f"{source}: {path or '<root>'}: a key of type {type(k).__name__} "
+                        f"({_show(k)}); keys are strings or numbers."
+                    )
                 stack.append((v, key_path(path, k), depth + 1))
         else:
             for i, v in enumerate(value):
