@@ -1,7 +1,8 @@
 """End to end: what rewardlab's reward pipeline costs an SB3 PPO training, as a user feels it.
 
-SB3 PPO (default hyperparameters, ``MlpPolicy``) on CartPole-v1 with 8 ``DummyVecEnv`` envs for
-``--steps`` env steps (default 20,000), trained two ways:
+SB3 PPO (``MlpPolicy``, default hyperparameters except ``n_steps=256``, so that a rollout is
+2,048 transitions and a training of ``--steps`` = 20,000 env steps is 10 rollouts rather than
+two of 16,384) on CartPole-v1 with 8 ``DummyVecEnv`` envs, trained two ways:
 
   plain      ``PPO("MlpPolicy", venv)`` on the env's own reward;
   rewardlab  the same on ``rl.wrap(venv, reward, normalize=rl.ReturnScaling(0.99))`` with the
@@ -35,13 +36,14 @@ from wrapper_overhead import reward  # noqa: E402
 import rewardlab as rl  # noqa: E402
 
 N_ENVS = 8
+N_STEPS = 256  # per env and rollout
 
 
 def train(kind: str, steps: int, seed: int = 0) -> None:
     venv = make_vec_env("CartPole-v1", n_envs=N_ENVS, seed=seed)
     if kind == "rewardlab":
         venv = rl.wrap(venv, reward(), normalize=rl.ReturnScaling(gamma=0.99), learner_gamma=0.99)
-    model = PPO("MlpPolicy", venv, seed=seed, device="cpu", verbose=0)
+    model = PPO("MlpPolicy", venv, n_steps=N_STEPS, seed=seed, device="cpu", verbose=0)
     model.learn(total_timesteps=steps)
     venv.close()
 
@@ -54,7 +56,7 @@ def main() -> None:
     warnings.simplefilter("ignore")
     torch.set_num_threads(1)
     for kind in ("plain", "rewardlab"):  # warm-up, untimed
-        train(kind, 2 * 64 * N_ENVS)
+        train(kind, N_STEPS * N_ENVS)
     sides = {k: (lambda k=k: train(k, args.steps)) for k in ("plain", "rewardlab")}
     times = interleaved(sides, repeats=args.repeats, warmup=0)
     med = medians(times)

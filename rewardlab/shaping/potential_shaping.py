@@ -87,7 +87,7 @@ class PotentialCache:
         if mask is None:
             self.ok[:] = False
         else:
-            self.ok[mask] = False
+            np.copyto(self.ok, False, where=mask)
         self.all_ok = False
 
 
