@@ -95,8 +95,8 @@ def test_registry_resolves_builtins_objects_classes_and_functions():
     assert isinstance(fn, FunctionTrainer) and fn.name == f"{__name__}:walker" and not fn.batched
     obj = get_trainer(f"{__name__}:ObjectTrainer")
     assert isinstance(obj, ObjectTrainer) and isinstance(obj, Trainer)
-    with pytest.raises(ConfigError, match="unknown trainer 'ppo'"):
-        get_trainer("ppo")
+    with pytest.raises(ConfigError, match="unknown trainer 'nope'"):
+        get_trainer("nope")
     with pytest.raises(ConfigError, match="has no attribute 'missing'"):
         get_trainer(f"{__name__}:missing")
     with pytest.raises(ConfigError, match="expected a trainer object"):
