@@ -120,6 +120,10 @@ def test_load_study_from_toml(study_dir):
             r"variants.shaped.clip: .*low must be < high",
         ),
         (
+            ("clip = [-1.0, 1.0]", 'clip = "abc"'),
+            r"study.toml: variants.shaped.clip: expected a pair \(low, high\), got 'abc'",
+        ),
+        (
             ('name = "tiny"', 'name = "tiny"\nbugdet = 3'),
             r"unknown top-level key\(s\) \['bugdet'\]",
         ),
@@ -130,8 +134,10 @@ def test_bad_study_files_name_the_key_path(study_dir, edit, match):
     text = path.read_text()
     assert edit[0] in text
     path.write_text(text.replace(edit[0], edit[1], 1))
-    with pytest.raises(rl.errors.ConfigError, match=match):
+    with pytest.raises(rl.errors.ConfigError, match=match) as info:
         load_study(path)
+    key_path = match.split(":")[0].split(" ")[-1].replace("\\", "")
+    assert str(info.value).count(f"{key_path}:") <= 1, "the key path is named once"
 
 
 def point(step, metric):

@@ -341,7 +341,10 @@ def _wrap(fn: Any, source: str, path: str) -> Any:
     except RewardlabError as exc:
         if isinstance(exc, ConfigError):
             raise
-        raise ConfigError(f"{source}: {path}: {exc}") from exc
+        text = str(exc)
+        if text.startswith(f"{path}: "):  # the check already named the key path: name it once
+            text = text[len(path) + 2 :]
+        raise ConfigError(f"{source}: {path}: {text}") from exc
 
 
 def _str(value: Any, path: str, source: str) -> str:
