@@ -89,8 +89,9 @@ def test_registry_resolves_builtins_objects_classes_and_functions():
     assert isinstance(fn, FunctionTrainer) and fn.name == f"{__name__}:walker" and not fn.batched
     obj = get_trainer(f"{__name__}:ObjectTrainer")
     assert isinstance(obj, ObjectTrainer) and isinstance(obj, Trainer)
-    with pytest.raises(ConfigError, match="unknown trainer 'ppo'"):
-        get_trainer("ppo")
+    assert get_trainer("ppo").name == "ppo" and get_trainer("ppo").batched
+    with pytest.raises(ConfigError, match="unknown trainer 'a2c'"):
+        get_trainer("a2c")
     with pytest.raises(ConfigError, match="has no attribute 'missing'"):
         get_trainer(f"{__name__}:missing")
     with pytest.raises(ConfigError, match="expected a trainer object"):
