@@ -359,3 +359,16 @@ def test_backend_hands_unit_progress_to_the_runner(workers: int) -> None:
     out = list(LocalBackend(workers).run(units, on_progress=seen.append))
     assert len(out) == 2 and all(r["status"] == "finished" for u in out for r in u)
     assert sorted(seen) == [36, 36, 64, 64]
+
+
+def test_sb3_trainer_records_the_oscillation_signal() -> None:
+    pytest.importorskip("stable_baselines3")
+    from rewardlab.study.trainers.sb3 import SB3Trainer
+
+    r = SB3Trainer().train(task(hp={"algo": "PPO", "n_steps": 64, "batch_size": 32, "n_epochs": 1},
+                                budget=64, schedule=EvalSchedule(every=64, episodes=3)))
+    assert r.status == "finished", r.error
+    signal = r.extra["oscillation_signal"]
+    assert len(signal) == 3
+    assert sum(len(e) for e in signal) == round(3 * r.final["train"].episode_length)
+    assert all(a in (0.0, 1.0) for e in signal for a in e)
