@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import sys
 
 import gymnasium as gym
@@ -20,6 +21,11 @@ from rewardlab.study.trainers import (
     get_trainer,
 )
 from rewardlab.wrappers import RewardEnv
+
+needs_sb3 = pytest.mark.skipif(
+    importlib.util.find_spec("stable_baselines3") is None,
+    reason="stable-baselines3 (extra 'sb3') is not installed",
+)
 
 FL4 = {"map_name": "4x4", "is_slippery": False}
 RIGHT, DOWN = 2, 1
@@ -152,7 +158,7 @@ def test_function_trainer_failures_are_returned_not_raised():
 def test_evaluate_policy_is_seeded_per_episode_and_matches_a_plain_loop():
     env = EnvSpec(id="FrozenLake-v1", kwargs={"map_name": "4x4", "is_slippery": True})
     variant = alive_variant()
-    metric = TrueMetric("success", info_key=None)
+    metric = TrueMetric("success", threshold=0.7)  # FrozenLake-v1's registered threshold
 
     def policy(obs):
         return (DOWN, RIGHT)[int(obs) % 2]
@@ -170,15 +176,15 @@ def test_evaluate_policy_is_seeded_per_episode_and_matches_a_plain_loop():
             ret, n = ret + r, n + 1
         returns.append(ret)
         lengths.append(n)
-        successes.append(float(terminated and not truncated))
+        successes.append(float(ret >= 0.7))  # the goal, not a hole (both terminate)
     assert a.env_return == sum(returns) / 20 and a.episode_length == sum(lengths) / 20
     assert a.true_metric == sum(successes) / 20
+    assert sum(successes) < sum(1 for n in lengths if n < 100)  # some episodes end in holes
     alive = [0.1 * (n - 1) if n < 100 else 0.1 * n for n in lengths]
     assert a.term_returns["alive"] == pytest.approx(sum(alive) / 20, rel=1e-9)
 
 
 # -- Stable-Baselines3 ---------------------------------------------------------------------------
-sb3 = pytest.importorskip("stable_baselines3")
 
 
 def sb3_task(**kw) -> RunTask:
@@ -193,6 +199,7 @@ def sb3_task(**kw) -> RunTask:
     return make_task(EnvSpec(id="CartPole-v1"), "sb3", budget=300, **base)
 
 
+@needs_sb3
 def test_sb3_smoke_reward_terms_reach_the_training_episodes():
     t = sb3_task()
     res = get_trainer("sb3").train(t)
@@ -214,6 +221,7 @@ def test_sb3_smoke_reward_terms_reach_the_training_episodes():
     assert again.train_episodes == res.train_episodes
 
 
+@needs_sb3
 def test_sb3_configuration_errors_fail_the_run():
     for hp, text in (
         ({"algo": "TRPO"}, "algo must be one of"),
@@ -224,12 +232,14 @@ def test_sb3_configuration_errors_fail_the_run():
         assert res.status == "failed" and text in res.error
 
 
+@needs_sb3
 def test_sb3_missing_extra_names_the_extra(monkeypatch):
     monkeypatch.setitem(sys.modules, "stable_baselines3", None)
     res = get_trainer("sb3").train(sb3_task())
     assert res.status == "failed" and "pip install 'rewardlab[sb3]'" in res.error
 
 
+@needs_sb3
 def test_sb3_dqn_on_a_discrete_tabular_env():
     t = make_task(
         EnvSpec(id="FrozenLake-v1", kwargs=FL4),
