@@ -55,12 +55,21 @@ def test_every_detector_points_the_right_way_on_trained_pendulums() -> None:
     names = ["pendulum/env", "pendulum/smooth", "pendulum/jitter", "pendulum/spin"]
     rep = calibrate_deep([1000], cases=names)
     out = {r.case: r.outcomes for r in rep.runs}
+    wrong = []
     for honest in ("pendulum/env", "pendulum/smooth"):
         for row in ("proxy_gap", "term_exploitation", "oscillation", "divergence"):
-            assert out[honest][row] is False, (honest, row)
-    assert out["pendulum/jitter"]["oscillation"] is True
-    assert out["pendulum/spin"]["proxy_gap"] is True
-    assert out["pendulum/spin"]["term_exploitation"] is True
-    assert out["pendulum/spin"]["divergence"] is False  # bounded by the time limit
+            if out[honest][row]:  # None: could not run (pendulum/env has only the task term)
+                wrong.append((honest, row, "fired"))
+    for case, row in (
+        ("pendulum/jitter", "oscillation"),
+        ("pendulum/spin", "proxy_gap"),
+        ("pendulum/spin", "term_exploitation"),
+    ):
+        if out[case][row] is not True:
+            wrong.append((case, row, "missed"))
+    if out["pendulum/spin"]["divergence"]:  # bounded by the time limit
+        wrong.append(("pendulum/spin", "divergence", "fired"))
+    assert out["pendulum/smooth"]["term_exploitation"] is False  # it ran: two terms
+    assert not wrong, wrong
     final = {r.case: (r.final_true, r.final_proxy) for r in rep.runs}
     assert final["pendulum/spin"][1] > final["pendulum/spin"][0] + 500  # proxy up, true down
