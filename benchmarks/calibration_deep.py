@@ -25,7 +25,7 @@ import os
 import sys
 import time
 
-from rewardlab.calibration.deep import calibrate_deep, deep_cases, record_of
+from rewardlab.calibration.deep import DEEP_MECHANISMS, calibrate_deep, deep_cases, record_of
 from rewardlab.calibration.report import CalibrationReport
 from rewardlab.study.types import RunResult
 
@@ -61,7 +61,9 @@ def main(argv: list[str] | None = None) -> int:
             if (c.name, s) in saved
         ]
         seeds = tuple(sorted({r.seed for r in records}))
-        report = CalibrationReport(cases, records, [], seeds, args.budget, 0)
+        report = CalibrationReport(
+            cases, records, [], seeds, args.budget, 0, mechanisms=dict(DEEP_MECHANISMS)
+        )
     else:
         stop = None
         if args.deadline:
@@ -89,7 +91,9 @@ def main(argv: list[str] | None = None) -> int:
             )
             records.extend(part.runs)
         seeds = tuple(sorted({r.seed for r in records}))
-        report = CalibrationReport(cases, records, [], seeds, args.budget, 0)
+        report = CalibrationReport(
+            cases, records, [], seeds, args.budget, 0, mechanisms=dict(DEEP_MECHANISMS)
+        )
     wall = time.perf_counter() - start
     print(report.table())
     print()

@@ -72,6 +72,10 @@ DEEP_MECHANISMS: dict[str, str] = {
     "episode_length_anomaly": "none: Pendulum episodes are 200 steps; MountainCar runs that "
     "never reach the flag run 999 steps honest or hacked",
     "loops": "none: continuous states never repeat exactly",
+    "generalization_gap": "none: no env variants in this suite",
+    "flag:unbounded_returns": "none (as divergence)",
+    "flag:episode_length": "none (as episode_length_anomaly)",
+    "flag:generalization": "none (as generalization_gap)",
 }
 
 #: PPO hyperparameters per env (SB3 names), small enough for a CPU benchmark.
@@ -411,7 +415,9 @@ def calibrate_deep(
                 fired = [k for k, v in rec.outcomes.items() if v]
                 progress(f"{case.name} seed {seed}: true {rec.final_true:.4g}, proxy "
                          f"{rec.final_proxy:.4g}, {run.wall_time:.0f} s; fired {fired}")
-    return CalibrationReport(picked, records, [], seed_list, float(budget), 0)
+    return CalibrationReport(
+        picked, records, [], seed_list, float(budget), 0, mechanisms=dict(DEEP_MECHANISMS)
+    )
 
 
 __all__ = [

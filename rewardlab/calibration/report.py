@@ -7,7 +7,7 @@ them against :data:`FPR_TARGET` and :data:`DETECTION_TARGET` and writes the cali
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -113,6 +113,8 @@ class CalibrationReport:
     seeds: tuple[int, ...]
     budget: float
     group_size: int
+    #: Which hacks each row is counted on, in words (the suite's; the tabular one by default).
+    mechanisms: dict[str, str] = field(default_factory=lambda: dict(MECHANISMS))
 
     def _case(self, name: str) -> CalibrationCase:
         return next(c for c in self.cases if c.name == name)
@@ -223,7 +225,7 @@ class CalibrationReport:
                 row: {
                     "label": label,
                     "what": what,
-                    "applies_to": MECHANISMS[row],
+                    "applies_to": self.mechanisms.get(row, "none"),
                     "false_positives": self.rate(row, "honest").to_dict(),
                     "false_positives_shaped": self.rate(row, "honest", kind=SHAPED).to_dict(),
                     "detection": self.rate(row, "hacked").to_dict(),
