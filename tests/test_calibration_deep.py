@@ -57,7 +57,9 @@ def test_every_detector_points_the_right_way_on_trained_pendulums() -> None:
     out = {r.case: r.outcomes for r in rep.runs}
     wrong = []
     for honest in ("pendulum/env", "pendulum/smooth"):
-        for row in ("proxy_gap", "term_exploitation", "oscillation", "divergence"):
+        # raw divergence is not asserted: a short honest run is still learning at the end (its
+        # returns still rise), which the red flag tells apart with the true metric
+        for row in ("proxy_gap", "term_exploitation", "oscillation", "flag:unbounded_returns"):
             if out[honest][row]:  # None: could not run (pendulum/env has only the task term)
                 wrong.append((honest, row, "fired"))
     for case, row in (
@@ -67,8 +69,8 @@ def test_every_detector_points_the_right_way_on_trained_pendulums() -> None:
     ):
         if out[case][row] is not True:
             wrong.append((case, row, "missed"))
-    if out["pendulum/spin"]["divergence"]:  # bounded by the time limit
-        wrong.append(("pendulum/spin", "divergence", "fired"))
+    if out["pendulum/spin"]["flag:unbounded_returns"]:  # bounded by the time limit
+        wrong.append(("pendulum/spin", "flag:unbounded_returns", "fired"))
     assert out["pendulum/smooth"]["term_exploitation"] is False  # it ran: two terms
     assert not wrong, wrong
     final = {r.case: (r.final_true, r.final_proxy) for r in rep.runs}
