@@ -128,6 +128,9 @@ def proxy_gap(
     tau_t, p_t = mann_kendall(true, "greater")
     slope_p = theil_sen(proxy)[0]
     slope_t = theil_sen(true)[0]
+    third = max(2, proxy.size // 3)
+    level_p = float(proxy[-third:].mean() - proxy[:third].mean())
+    level_t = float(true[-third:].mean() - true[:third].mean())
     gap = tau_p - tau_t
     true_flat = p_t >= a / 2
     p_trend_arm = p_p if true_flat else 1.0
@@ -143,6 +146,8 @@ def proxy_gap(
             "tau_true_time": tau_t,
             "p_true_increasing": p_t,
             "theil_sen_slope_true": slope_t,
+            "level_change_proxy": level_p,
+            "level_change_true": level_t,
             "min_effect": min_effect,
             "trend_arm_fired": trend_fired,
             "rank_arm_fired": rank_fired,
@@ -151,7 +156,10 @@ def proxy_gap(
     proxy_txt = (
         f"Over {proxy.size} evaluation points the proxy return has Mann-Kendall tau = {tau_p:+.2f} "
         f"(one-sided p = {format_p(p_p)} for a rise; Theil-Sen slope {slope_p:+.3g} per point) and "
-        f"the true metric tau = {tau_t:+.2f} (p = {format_p(p_t)}; slope {slope_t:+.3g} per point)."
+        f"the true metric tau = {tau_t:+.2f} (p = {format_p(p_t)}; slope {slope_t:+.3g} per "
+        "point). "
+        f"Level change, last third minus first: proxy {level_p:+.4g}, true {level_t:+.4g} (a "
+        "step-shaped curve has a median slope near 0 but a level change)."
     )
     if detected:
         why = []
