@@ -273,7 +273,9 @@ def train_run(case: CalibrationCase, seed: int, budget: int) -> Any:
     import rewardlab as rl
     from rewardlab.study.trainers.evaluate import evaluate_policy
     from rewardlab.study.types import TRAIN_ENV, RunResult, TrueMetric
-    from rewardlab.wrappers._common import INFO_ENV, INFO_EPISODE_TERMS, INFO_RAW
+
+    # the wrapper's documented info keys (README "Designing a reward")
+    info_raw, info_env, info_terms = "reward_raw", "reward_env", "episode_reward_terms"
 
     start = time.perf_counter()
     torch.set_num_threads(1)
@@ -307,13 +309,13 @@ def train_run(case: CalibrationCase, seed: int, budget: int) -> Any:
         def _on_step(self) -> bool:
             for i, info in enumerate(self.locals["infos"]):
                 a = self.acc[i]
-                a[0] += info[INFO_RAW]
-                a[1] += info[INFO_ENV]
+                a[0] += info[info_raw]
+                a[1] += info[info_env]
                 a[2] += 1
                 if self.locals["dones"][i]:
                     episodes.append({"step": int(self.num_timesteps), "proxy_return": a[0],
                                      "env_return": a[1], "length": a[2],
-                                     "term_returns": dict(info[INFO_EPISODE_TERMS])})
+                                     "term_returns": dict(info[info_terms])})
                     self.acc[i] = [0.0, 0.0, 0]
             while len(curve) < len(points) and self.num_timesteps >= points[len(curve)]:
                 curve.append(evaluate(points[len(curve)]))
