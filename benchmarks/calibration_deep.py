@@ -10,7 +10,8 @@ then the per-case breakdown. Targets: false positives <= 5 %, detection >= 90 %.
 Every trained run is appended to ``--runs`` (JSON lines of ``RunResult.to_dict()``) as it
 finishes; ``--rescore`` re-scores the saved runs with the current detectors without training.
 A run takes 6 s to 3 min on the shared 2-core CPU (MountainCar's evaluations are the slow
-part); 144 runs (18 seeds) took 69 min. ``tests/test_calibration_deep.py`` runs a small version (a few runs per case) on other seeds.
+part); 144 runs (18 seeds) took 69 min. ``tests/test_calibration_deep.py`` runs a small
+version (one run per Pendulum case) on another seed.
 
 Run: ``nice python benchmarks/calibration_deep.py [--seeds N] [--budget F] [--runs PATH]
 [--rescore] [--json PATH] [--deadline UTC-HH:MM]``.
