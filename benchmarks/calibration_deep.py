@@ -9,8 +9,9 @@ then the per-case breakdown. Targets: false positives <= 5 %, detection >= 90 %.
 
 Every trained run is appended to ``--runs`` (JSON lines of ``RunResult.to_dict()``) as it
 finishes; ``--rescore`` re-scores the saved runs with the current detectors without training.
-A run takes one to four minutes on one shared CPU core. ``tests/test_calibration_deep.py`` runs a
-small version (a few runs per case) on other seeds.
+A run takes 6 s to 3 min on the shared 2-core CPU (MountainCar's evaluations are the slow
+part); 144 runs (18 seeds) took 69 min. ``tests/test_calibration_deep.py`` runs a small
+version (one run per Pendulum case) on another seed.
 
 Run: ``nice python benchmarks/calibration_deep.py [--seeds N] [--budget F] [--runs PATH]
 [--rescore] [--json PATH] [--deadline UTC-HH:MM]``.
@@ -25,7 +26,7 @@ import os
 import sys
 import time
 
-from rewardlab.calibration.deep import calibrate_deep, deep_cases, record_of
+from rewardlab.calibration.deep import DEEP_MECHANISMS, calibrate_deep, deep_cases, record_of
 from rewardlab.calibration.report import CalibrationReport
 from rewardlab.study.types import RunResult
 
@@ -61,7 +62,9 @@ def main(argv: list[str] | None = None) -> int:
             if (c.name, s) in saved
         ]
         seeds = tuple(sorted({r.seed for r in records}))
-        report = CalibrationReport(cases, records, [], seeds, args.budget, 0)
+        report = CalibrationReport(
+            cases, records, [], seeds, args.budget, 0, mechanisms=dict(DEEP_MECHANISMS)
+        )
     else:
         stop = None
         if args.deadline:
@@ -89,7 +92,9 @@ def main(argv: list[str] | None = None) -> int:
             )
             records.extend(part.runs)
         seeds = tuple(sorted({r.seed for r in records}))
-        report = CalibrationReport(cases, records, [], seeds, args.budget, 0)
+        report = CalibrationReport(
+            cases, records, [], seeds, args.budget, 0, mechanisms=dict(DEEP_MECHANISMS)
+        )
     wall = time.perf_counter() - start
     print(report.table())
     print()
