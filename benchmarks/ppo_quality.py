@@ -6,7 +6,7 @@ Per env: ``--seeds`` runs of each trainer with rl-zoo3's hyperparameters
 one torch thread. The score of a run is its final evaluation: the mean env return of
 ``--episodes`` deterministic episodes on the training env (the reset seeds of
 ``evaluate_policy``, the same for both trainers). Per trainer: IQM of the scores with its 95 %
-stratified-bootstrap interval (:mod:`rewardlab.study.stats`, 2,000 resamples). The verdict is
+stratified-bootstrap interval (:mod:`rewardlab.stats`, 2,000 resamples). The verdict is
 "inside" when ppo's IQM lies in SB3's interval, "above" when above it, "BELOW" otherwise.
 
 Run: python benchmarks/ppo_quality.py --env CartPole-v1 --seeds 16
@@ -24,8 +24,8 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import numpy as np
 import torch
 
+from rewardlab.stats import iqm, stratified_bootstrap_ci
 from rewardlab.study import EnvSpec, EvalSchedule, RunTask, TrueMetric, VariantSpec
-from rewardlab.study.stats import iqm, stratified_bootstrap_ci
 from rewardlab.study.trainers.ppo import PPOTrainer
 from rewardlab.study.trainers.ppo_zoo import ZOO, sb3_kwargs
 

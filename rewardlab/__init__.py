@@ -7,7 +7,7 @@ starts fast; scipy.stats, torch, Stable-Baselines3, Ray and matplotlib load only
 
 Public verbs are functions: ``rl.lint``, ``rl.diagnose``, ``rl.verify`` (shaping invariance),
 ``rl.epic_distance``, ``rl.run_study``, ``rl.wrap``; a capability's other tools are imported from
-its package (``from rewardlab.diagnose import wilson_interval``). ``rl.verify`` is the package
+its package (``from rewardlab.diagnose import recommend``). ``rl.verify`` is the package
 :mod:`rewardlab.verify`, callable as its verb, so ``rl.verify.invariance(...)`` and
 ``rl.verify.fit_potential(...)`` work as well.
 """
@@ -32,6 +32,7 @@ if TYPE_CHECKING:
         mdp,
         normalize,
         shaping,
+        stats,
         study,
         templates,
         terms,
@@ -88,6 +89,7 @@ __all__ = [
     "reward_from_dict",
     "run_study",
     "shaping",
+    "stats",
     "study",
     "templates",
     "terms",

@@ -247,7 +247,8 @@ def test_learned_reward_files_are_read_safely(tmp_path: Path) -> None:
 
     with pytest.raises(ConfigError, match="never unpickles"):
         load_reward(CORPUS / "npy_pickled_object_array.npy")
-    with pytest.raises(ConfigError, match=r"load_reward_term: .*demos_that_is_text\.npz: not an \.npy"):
+    text_npz = r"load_reward_term: .*demos_that_is_text\.npz: not an \.npy"
+    with pytest.raises(ConfigError, match=text_npz):
         load_reward(CORPUS / "demos_that_is_text.npz")
     np.save(tmp_path / "t.npy", np.array([0.0, 1.0]))
     assert load_reward(tmp_path / "t.npy").table.tolist() == [0.0, 1.0]

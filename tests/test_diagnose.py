@@ -15,9 +15,10 @@ from hypothesis import strategies as st
 from scipy.stats import binomtest
 
 import rewardlab as rl
-from rewardlab.diagnose import Episode, default_success, recommend, wilson_interval
+from rewardlab.diagnose import Episode, default_success, recommend
 from rewardlab.diagnose.stats import Distribution, discounted_returns_to_go, gaps_between_nonzero
 from rewardlab.errors import EnvInterfaceError, InvalidParameterError, UnknownTermError
+from rewardlab.stats import wilson_interval
 
 # --- a tiny scripted env ---------------------------------------------------------------------
 # Episode k plays SCRIPTS[k % len]: its env rewards, then how it ends. Actions are ignored.

@@ -146,9 +146,10 @@ def test_a_term_shared_by_two_rewards_keeps_both_names() -> None:
     a = rl.Reward({"first": shaping})
     b = rl.Reward({"second": shaping})
     tr = Transition.single(np.zeros(1), 0, np.zeros(1), 0.0, False, False)
-    with pytest.raises(TermShapeError, match=r"^term 'first' at env 0, episode step 0: the potential"):
+    where = "at env 0, episode step 0: the potential"
+    with pytest.raises(TermShapeError, match=rf"^term 'first' {where}"):
         a.evaluate(tr)
-    with pytest.raises(TermShapeError, match=r"^term 'second' at env 0, episode step 0: the potential"):
+    with pytest.raises(TermShapeError, match=rf"^term 'second' {where}"):
         b.evaluate(tr)
 
 

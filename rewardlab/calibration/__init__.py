@@ -21,42 +21,35 @@ Example:
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
-from rewardlab.calibration.cases import (
-    GAMMA,
-    GROUP_ROWS,
-    MECHANISMS,
-    ROWS,
-    SHAPED,
-    CalibrationCase,
-    TrueRewardEnv,
-    default_cases,
-    true_reward_env,
-)
-from rewardlab.calibration.report import (
-    DETECTION_TARGET,
-    FPR_TARGET,
-    CalibrationReport,
-    GroupRecord,
-    Rate,
-    RunRecord,
-)
-from rewardlab.calibration.tabular import FULL_SEEDS, calibrate, greedy_rollout, outcomes_of
+from rewardlab.lazy import lazy_exports
 
 if TYPE_CHECKING:
+    from rewardlab.calibration.cases import (
+        GAMMA,
+        GROUP_ROWS,
+        MECHANISMS,
+        ROWS,
+        SHAPED,
+        CalibrationCase,
+        TrueRewardEnv,
+        default_cases,
+        true_reward_env,
+    )
     from rewardlab.calibration.deep import calibrate_deep, deep_cases
+    from rewardlab.calibration.report import (
+        DETECTION_TARGET,
+        FPR_TARGET,
+        CalibrationReport,
+        GroupRecord,
+        Rate,
+        RunRecord,
+    )
+    from rewardlab.calibration.tabular import FULL_SEEDS, calibrate, greedy_rollout, outcomes_of
 
-_LAZY = ("calibrate_deep", "deep_cases")
-
-
-def __getattr__(name: str) -> Any:
-    if name in _LAZY:  # needs the sb3 extra: loaded on first use
-        from rewardlab.calibration import deep
-
-        return getattr(deep, name)
-    raise AttributeError(f"module 'rewardlab.calibration' has no attribute {name!r}")
-
+# names load on first use: the deep suite needs the sb3 extra
+__getattr__, __dir__ = lazy_exports(__name__, __file__)
 
 __all__ = [
     "DETECTION_TARGET",

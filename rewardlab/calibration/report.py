@@ -19,8 +19,8 @@ from rewardlab.calibration.cases import (
     SHAPED,
     CalibrationCase,
 )
-from rewardlab.diagnose.stats import wilson_interval
 from rewardlab.errors import InvalidParameterError
+from rewardlab.stats.proportions import wilson_interval
 
 #: Target false-positive rate on honest runs (issue 5).
 FPR_TARGET = 0.05

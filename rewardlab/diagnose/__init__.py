@@ -34,7 +34,7 @@ if TYPE_CHECKING:
     )
     from rewardlab.diagnose.recommend import DENSE_FRACTION, LABELS, LOW_SUCCESS, recommend
     from rewardlab.diagnose.rollouts import Episode, rollout
-    from rewardlab.diagnose.stats import Distribution, wilson_interval
+    from rewardlab.diagnose.stats import Distribution
 
 __getattr__, __dir__ = lazy_exports(__name__, __file__)
 
@@ -55,5 +55,4 @@ __all__ = [
     "diagnose",
     "recommend",
     "rollout",
-    "wilson_interval",
 ]

@@ -26,10 +26,10 @@ from rewardlab.diagnose.stats import (
     gaps_between_nonzero,
     mode_and_informative_fraction,
     nonzero,
-    wilson_interval,
 )
 from rewardlab.errors import InvalidParameterError, UnknownTermError
 from rewardlab.reward import Reward
+from rewardlab.stats.proportions import wilson_interval
 
 __all__ = ["DEFAULT_SUCCESS_CRITERION", "default_success", "diagnose"]
 
@@ -139,7 +139,7 @@ def diagnose(
 
     * per term: mean, std, min, max and fraction of non-zero steps of the unweighted per-step
       value, and its share of the absolute return ``Σ_t|w_i x_{i,t}| / Σ_j Σ_t|w_j x_{j,t}|``;
-    * the success rate with a Wilson 95 % interval (:func:`~rewardlab.diagnose.stats.
+    * the success rate with a Wilson 95 % interval (:func:`~rewardlab.stats.
       wilson_interval`; Wilson, 1927), by ``success(episode)`` or :func:`default_success`;
     * the episode-length distribution; the effective horizon ``H = 1/(1−γ)`` against the mean
       length ``L`` (and ``γ^L``);

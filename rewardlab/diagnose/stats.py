@@ -1,13 +1,10 @@
 """The statistics behind :func:`rewardlab.diagnose`, as small pure functions on arrays.
 
 Each function states its formula (and reference where there is one); :mod:`.core` only combines
-them. The Wilson interval lives in :mod:`rewardlab.stats` (re-exported here). Standard
-deviations are population standard deviations (``ddof = 0``) throughout.
+them. The Wilson interval of the success rate is :func:`rewardlab.stats.wilson_interval`.
+Standard deviations are population standard deviations (``ddof = 0``) throughout.
 
 Example:
-    >>> low, high = wilson_interval(0, 200)
-    >>> round(low, 6), round(high, 4)
-    (0.0, 0.0188)
     >>> gaps_between_nonzero(np.array([0.0, 0.0, 1.0, 0.0, 1.0]))
     array([3, 2])
 """
@@ -20,8 +17,6 @@ from typing import Any
 
 import numpy as np
 
-from rewardlab.stats.proportions import wilson_interval
-
 __all__ = [
     "NONZERO_ATOL",
     "Distribution",
@@ -29,7 +24,6 @@ __all__ = [
     "gaps_between_nonzero",
     "mode_and_informative_fraction",
     "nonzero",
-    "wilson_interval",
 ]
 
 #: A per-step value counts as non-zero when ``|x| > NONZERO_ATOL`` (so that a shaping term whose

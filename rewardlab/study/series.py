@@ -15,8 +15,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from rewardlab import stats
 from rewardlab.jsonable import to_jsonable
-from rewardlab.study import stats
 from rewardlab.study.types import TRAIN_ENV, RunResult
 
 FloatArray = npt.NDArray[np.float64]

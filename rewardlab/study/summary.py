@@ -7,7 +7,7 @@ proxy return with bands, the steps to 50 % / 90 % of the best variant's final IQ
 of improvement over the baseline, the seed variance, the generalization gap on each env variant,
 the findings of the :mod:`rewardlab.detect` detectors, the exact ``verify`` verdict and the
 ``rl.diagnose`` result when given, and the red flags of :mod:`rewardlab.study.redflags`. The
-statistics are those of :mod:`rewardlab.study.stats` (rliable conventions, Agarwal et al. 2021).
+statistics are those of :mod:`rewardlab.stats` (rliable conventions, Agarwal et al. 2021).
 
 What each detector reads (per variant, over its finished runs; "training bins" = the training
 episodes' values averaged in :data:`TRAIN_BINS` equal step bins per run, then across runs):
