@@ -10,8 +10,9 @@ from typing import Any
 import numpy as np
 import pytest
 
+from rewardlab import stats
 from rewardlab.errors import InvalidParameterError
-from rewardlab.study import redflags, stats
+from rewardlab.study import redflags
 from rewardlab.study.summary import summarize
 from rewardlab.study.types import EvalPoint, RunResult
 

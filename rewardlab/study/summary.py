@@ -68,9 +68,10 @@ from typing import Any
 
 import numpy as np
 
+from rewardlab import stats
 from rewardlab.errors import InvalidParameterError
 from rewardlab.jsonable import to_jsonable
-from rewardlab.study import redflags, stats
+from rewardlab.study import redflags
 from rewardlab.study.findings import (
     GENERALIZATION_BOOTSTRAP_MIN,
     OSCILLATION_SIGNAL_KEY,
