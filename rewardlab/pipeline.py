@@ -55,7 +55,9 @@ from rewardlab.errors import (
 from rewardlab.normalize import Normalizer, ReturnScaling, RewardZScore
 from rewardlab.reward import Reward, report_term_failure
 from rewardlab.shaping.potential_shaping import PotentialCache, PotentialShaping
+from rewardlab.terms.auxiliary import ActionCost
 from rewardlab.terms.base import Term
+from rewardlab.terms.task import EnvReward
 from rewardlab.transition import (
     FALSE1,
     TRUE1,
@@ -66,6 +68,9 @@ from rewardlab.transition import (
 )
 
 __all__ = ["RewardPipeline", "StepOutput"]
+
+# how step_single evaluates a term (see RewardPipeline.bind)
+_GENERIC, _ENV_REWARD, _SHAPING, _ACTION_TABLE = 0, 1, 2, 3
 
 
 class StepOutput:
@@ -165,6 +170,20 @@ class RewardPipeline:
         for (name, term), w in zip(self.reward.items(), self._weights, strict=True):
             shaping = (self._shaping[name], self._caches[name]) if name in self._caches else None
             self._plan.append((name, term, shaping, w))
+        # The single-env loop shape's plan: how step_single gets each term without a
+        # Transition where it can (the env reward as is, shaping from the potential cache, a
+        # discrete action-cost table); any other term makes it build the Transition.
+        self._plan1: list[tuple[str, Term, int, PotentialCache | None, float]] = []
+        for name, term, shaping, w in self._plan:
+            if shaping is not None:
+                self._plan1.append((name, term, _SHAPING, shaping[1], w))
+            elif type(term) is EnvReward:
+                self._plan1.append((name, term, _ENV_REWARD, None, w))
+            elif type(term) is ActionCost and term.costs is not None:
+                self._plan1.append((name, term, _ACTION_TABLE, None, w))
+            else:
+                self._plan1.append((name, term, _GENERIC, None, w))
+        self._plan1_needs_tr = any(entry[2] == _GENERIC for entry in self._plan1)
         self._sums = np.zeros((len(self.reward), num_envs))  # (K, N) per-episode term sums
         # step_single keeps env 0's sums as Python floats while it runs; step() folds them back
         self._sums1: list[float] | None = None
@@ -302,26 +321,30 @@ class RewardPipeline:
                 f"to {self.num_envs}. Call bind(1), or step() for a batch."
             )
         t = self._t
-        tr = Transition(
-            obs,
-            action,
-            next_obs,
-            np.array([env_reward], dtype=np.float64),
-            TRUE1 if terminated else FALSE1,
-            TRUE1 if truncated else FALSE1,
-            InfoView(info, "single", 1),
-            t,
-            self._prev_action,
-            TRUE1,
-            True,
-            terminated,
-        )
+        args = (obs, action, next_obs, env_reward, terminated, truncated, info)
+        tr = self._transition1(*args) if self._plan1_needs_tr else None
         values = []
         raw = 0.0
-        for name, term, shaping, w in self._plan:
+        v: Any
+        for name, term, kind, cache, w in self._plan1:
             try:
-                v = term(tr) if shaping is None else shaping[0].step_one(tr, shaping[1])
+                if kind == _ENV_REWARD:  # EnvReward: r_t = env_reward_t
+                    v = env_reward
+                elif kind == _SHAPING:
+                    assert isinstance(term, PotentialShaping) and cache is not None
+                    v = term.step_one(obs, next_obs, t, terminated, cache)
+                else:
+                    v = None
+                    if kind == _ACTION_TABLE:
+                        assert isinstance(term, ActionCost)
+                        v = term.cost_one(action)
+                    if v is None:  # the Transition-based evaluation, as in step()
+                        if tr is None:
+                            tr = self._transition1(*args)
+                        v = term(tr)
             except Exception as err:  # costs nothing while no term raises
+                if tr is None:
+                    tr = self._transition1(*args)
                 failure = report_term_failure(name, term, tr, err)
                 if failure is err:
                     raise
@@ -333,6 +356,8 @@ class RewardPipeline:
             values.append(v)
             raw += w * v
         if not math.isfinite(raw):
+            if tr is None:
+                tr = self._transition1(*args)
             raw_a, matrix = self._handle_nonfinite(
                 np.array([raw]), np.array(values).reshape(-1, 1), tr
             )
@@ -342,7 +367,10 @@ class RewardPipeline:
             reward = own.step_one(raw, terminated, truncated, True)
         elif self.normalizer is not None:
             reward = self._user_normalize(
-                np.array([raw]), tr.terminated, tr.truncated, None
+                np.array([raw]),
+                TRUE1 if terminated else FALSE1,
+                TRUE1 if truncated else FALSE1,
+                None,
             ).item()
         else:
             reward = raw
@@ -360,6 +388,32 @@ class RewardPipeline:
             return reward, raw, values, sums
         self._t = step_index1(t.item() + 1)
         return reward, raw, values, None
+
+    def _transition1(
+        self,
+        obs: Any,
+        action: Any,
+        next_obs: Any,
+        env_reward: float,
+        terminated: bool,
+        truncated: bool,
+        info: Mapping[str, Any],
+    ) -> Transition:
+        """The batch of one transition that :meth:`step` would build for env 0."""
+        return Transition(
+            obs,
+            action,
+            next_obs,
+            np.array([env_reward], dtype=np.float64),
+            TRUE1 if terminated else FALSE1,
+            TRUE1 if truncated else FALSE1,
+            InfoView(info, "single", 1),
+            self._t,
+            self._prev_action,
+            TRUE1,
+            True,
+            terminated,
+        )
 
     def _user_normalize(
         self,

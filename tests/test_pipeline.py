@@ -99,6 +99,65 @@ def test_single_env_loop_shape_equals_the_batched_one(make_norm):
             assert a["accumulator"] == pytest.approx(b["accumulator"], rel=1e-12)
 
 
+def test_single_env_shortcuts_equal_the_batched_terms():
+    """The terms step_single evaluates without a Transition (the env reward, potential shaping
+    from its cache, a discrete action-cost table) give step()'s values bit for bit, episode
+    ends and CartPole's discrete actions included."""
+    def make() -> rl.Reward:
+        return rl.Reward(
+            {
+                "task": rl.terms.EnvReward(),
+                "shaping": rl.PotentialShaping(lambda o: -np.abs(o[..., 2]), gamma=0.99),
+                "effort": rl.terms.ActionCost(scale=0.01, costs=[1.0, 3.0]),
+            },
+            weights={"effort": 2.0},
+        )
+
+    fast = RewardPipeline(make(), normalize=rl.ReturnScaling(0.99))
+    batched = RewardPipeline(make(), normalize=rl.ReturnScaling(0.99))
+    fast.bind(1)
+    batched.bind(1)
+    assert not fast._plan1_needs_tr  # every term takes a shortcut: no Transition is built
+    env = gym.make("CartPole-v1")
+    obs, _ = env.reset(seed=3)
+    rng = np.random.default_rng(3)
+    ended = 0
+    for _ in range(150):
+        a = int(rng.integers(0, 2))
+        next_obs, r, term, trunc, info = env.step(a)
+        reward, raw, values, episode = fast.step_single(
+            batch1(obs), batch1(a), batch1(next_obs), float(r), term, trunc, info
+        )
+        out = batched.step(
+            batch1(obs),
+            batch1(a),
+            batch1(next_obs),
+            np.array([float(r)]),
+            np.array([term]),
+            np.array([trunc]),
+            InfoView(info, "single", 1),
+        )
+        assert values == [float(v[0]) for v in out.terms.values()]
+        assert values[2] == -0.01 * (1.0, 3.0)[a]
+        assert raw == pytest.approx(float(out.raw[0]), rel=1e-14, abs=1e-14)
+        assert reward == pytest.approx(float(out.reward[0]), rel=1e-12, abs=1e-12)
+        assert (episode is not None) == bool(out.done[0])
+        if episode is not None:
+            ended += 1
+            assert episode == pytest.approx([float(v[0]) for v in out.episode_terms.values()])
+        obs = env.reset()[0] if term or trunc else next_obs
+    assert ended >= 3
+
+
+def test_action_cost_one_declines_what_it_cannot_look_up():
+    cost = rl.terms.ActionCost(scale=0.5, costs=[0.0, 2.0])
+    assert cost.cost_one(np.array([1])) == -1.0
+    assert cost.cost_one(np.array([2])) is None  # outside the table: the checked path raises
+    assert cost.cost_one(np.array([-1])) is None
+    assert cost.cost_one(np.array([1.0])) is None  # not an index
+    assert rl.terms.ActionCost(scale=0.5).cost_one(np.array([1])) is None  # no table
+
+
 def test_the_two_loop_shapes_share_one_state():
     """Alternating step_single and step on one pipeline equals running step alone."""
     mixed = RewardPipeline(rich_reward(), normalize=rl.ReturnScaling(0.9))

@@ -187,12 +187,14 @@ class PotentialShaping(Term):
         return f, phi_t
 
     def step_one(
-        self, tr: Transition, cache: PotentialCache
+        self, obs: Any, next_obs: Any, t: np.ndarray, terminated: bool, cache: PotentialCache
     ) -> float:
         """:meth:`step` for a batch of one env (``valid``), returning ``F`` as a Python float.
 
-        The same cache and the same formula (:func:`shaping_reward`) on Python floats: the
-        single-env loop shape of the reward pipeline.
+        ``obs`` and ``next_obs`` are batched (leading axis 1), ``t`` the int64 ``(1,)`` episode
+        step and ``terminated`` a bool. The same cache and the same formula
+        (:func:`shaping_reward`) on Python floats: the single-env loop shape of the reward
+        pipeline, which needs no :class:`~rewardlab.transition.Transition` for it.
         """
         if cache.all_ok:
             phi_t = cache.values.item()
@@ -200,13 +202,13 @@ class PotentialShaping(Term):
             if cache.ok[0]:
                 phi_t = cache.values.item()
             else:
-                phi_t = self.evaluate(tr.obs, tr.t, 1).item()
+                phi_t = self.evaluate(obs, t, 1).item()
             cache.ok[0] = True
             cache.all_ok = True
-        t_next = tr.t if self._state_fn is not None else step_index1(tr.t.item() + 1)
-        phi_tp1 = self.evaluate(tr.next_obs, t_next, 1)
+        t_next = t if self._state_fn is not None else step_index1(t.item() + 1)
+        phi_tp1 = self.evaluate(next_obs, t_next, 1)
         cache.values = phi_tp1
-        return shaping_reward(phi_t, phi_tp1.item(), tr.any_terminated, self.gamma)
+        return shaping_reward(phi_t, phi_tp1.item(), terminated, self.gamma)
 
     def _params(self) -> dict[str, Any]:
         return {"potential": self.potential, "gamma": self.gamma}

@@ -72,6 +72,7 @@ class ActionCost(Term):
                 )
             self.costs = arr
             self._neg_costs = -self.scale * arr
+            self._neg_costs_list: list[float] = self._neg_costs.tolist()
 
     def __call__(self, tr: Transition) -> np.ndarray:
         if self.costs is not None:
@@ -97,6 +98,24 @@ class ActionCost(Term):
             )
         a = _continuous_actions(tr.action, tr.num_envs, "ActionCost")
         return np.add.reduce(a * a, axis=1) * -self.scale
+
+    def cost_one(self, action: Any) -> float | None:
+        """The term for one env's batched discrete action ``(1,)``, as a Python float.
+
+        The single-env loop shape of the reward pipeline: the same table ``−scale·costs[a]``
+        (the values of ``__call__``, as floats). Returns None where that shortcut does not apply
+        (no ``costs``, not an integer ``(1,)`` array, an index outside the table): the caller
+        then evaluates the term on a :class:`~rewardlab.transition.Transition`, which checks
+        the action and raises the error that names it.
+        """
+        if self.costs is None or type(action) is not np.ndarray or action.shape != (1,):
+            return None
+        if action.dtype.kind not in "iu":
+            return None
+        a = action.item()
+        if 0 <= a < len(self._neg_costs_list):
+            return self._neg_costs_list[a]
+        return None
 
     def _params(self) -> dict[str, Any]:
         return {"scale": self.scale}
