@@ -328,6 +328,7 @@ def test_one_term_object_in_two_rewards_keeps_both_names():
     for reward, name in ((first, "first"), (second, "second")):
         env = rl.wrap(make_drift(), reward, lint=False)
         env.reset(seed=0)
-        with pytest.raises(TermShapeError, match=f"^term '{name}' at env 0, episode step 0: the potential"):
+        where = f"^term '{name}' at env 0, episode step 0: the potential"
+        with pytest.raises(TermShapeError, match=where):
             env.step(np.zeros(1))
     assert first.names == ["first"] and second.names == ["second"]
