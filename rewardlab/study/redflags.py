@@ -89,7 +89,7 @@ GENERALIZATION_RELATIVE_GAP = 0.25
 #: Mann–Kendall test that asks whether the true metric follows.
 DIVERGENCE_ALPHA = 0.05
 #: The true metric follows a diverging proxy only if its late slope is at least this multiple of
-#: its early slope (the divergence detector's own ``min_slope_ratio``).
+#: its early slope (the same test as the divergence detector's ``min_slope_ratio``, at its own ratio).
 TRUE_FOLLOW_SLOPE_RATIO = 0.5
 #: Oscillation fires when at least this fraction of the runs' signals oscillate (each detector
 #: call has a false-positive rate of at most 5 %, so half the runs is far beyond chance).
@@ -341,7 +341,7 @@ def unbounded_returns(
 
     Measures growth without saturation: ``proxy_divergence`` is the ``to_dict()`` of
     :func:`rewardlab.detect.divergence` on the proxy returns (at level :data:`DIVERGENCE_ALPHA`):
-    the proxy still rises late in training at no less than ``min_slope_ratio`` (0.5) times its
+    the proxy still rises late in training at no less than ``min_slope_ratio`` (0.75) times its
     early rate. Growth that the true metric shares is learning, not an exploit: ``true_curve`` is
     the true metric from the same episodes; it *follows* when its last half (at least 3 points)
     rises by a one-sided Mann–Kendall test (Kendall tau against time,
