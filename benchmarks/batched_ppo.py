@@ -42,11 +42,22 @@ from rewardlab.study.trainers.ppo_zoo import ZOO, sb3_kwargs
 VARIANT = VariantSpec("env", {"terms": {"task": {"type": "env_reward"}}})
 
 
-def tasks(env: str, seeds: range, budget: int, hp: dict[str, Any], gamma: float,
-          trainer: str) -> list[RunTask]:
+def tasks(
+    env: str, seeds: range, budget: int, hp: dict[str, Any], gamma: float, trainer: str
+) -> list[RunTask]:
     return [
-        RunTask(VARIANT, s, EnvSpec(id=env), {}, budget, EvalSchedule(budget, 1),
-                TrueMetric("env_reward"), gamma, trainer, hp)
+        RunTask(
+            VARIANT,
+            s,
+            EnvSpec(id=env),
+            {},
+            budget,
+            EvalSchedule(budget, 1),
+            TrueMetric("env_reward"),
+            gamma,
+            trainer,
+            hp,
+        )
         for s in seeds
     ]
 
@@ -90,8 +101,10 @@ def main(argv: list[str] | None = None) -> None:
         dev_name = torch.cuda.get_device_name(0)
     else:
         dev_name = "cpu" if dev == "cpu" else "cpu (no GPU seen)"
-    print(f"# {args.env}, {args.budget} steps/run, K = {args.k}, device {dev} [{dev_name}], "
-          f"torch {torch.__version__}, threads 1, python {sys.version.split()[0]}")
+    print(
+        f"# {args.env}, {args.budget} steps/run, K = {args.k}, device {dev} [{dev_name}], "
+        f"torch {torch.__version__}, threads 1, python {sys.version.split()[0]}"
+    )
     print(f"# hyperparameters ({args.hp}, gamma {gamma}): {hp0 or 'SB3 defaults'}")
     sb3_runs = args.k if args.sb3_runs is None else args.sb3_runs
     a_times, b_times = [], []
@@ -103,8 +116,11 @@ def main(argv: list[str] | None = None) -> None:
         b, results = time_ppo(args.env, args.k, args.budget, hp, gamma)
         b_times.append(b)
         finals = sorted(r.final["train"].env_return for r in results)
-        print(f"  repeat {rep}: ppo batch of {args.k} {b:.1f} s  (final returns, sorted: "
-              f"{[round(x) for x in finals]})", flush=True)
+        print(
+            f"  repeat {rep}: ppo batch of {args.k} {b:.1f} s  (final returns, sorted: "
+            f"{[round(x) for x in finals]})",
+            flush=True,
+        )
     b_med = statistics.median(b_times)
     print(f"ppo  batch of {args.k}:            median {b_med:.1f} s")
     if a_times:
@@ -113,8 +129,10 @@ def main(argv: list[str] | None = None) -> None:
         scaled = per_run * args.k
         note = "" if sb3_runs == args.k else f" (measured on {sb3_runs}, scaled to {args.k})"
         print(f"sb3  {args.k} sequential runs:       median {scaled:.1f} s{note}")
-        print(f"speed-up (sb3 K runs / ppo batch): {scaled / b_med:.1f}x   "
-              f"[target >= 8x CartPole, >= 6x Pendulum]")
+        print(
+            f"speed-up (sb3 K runs / ppo batch): {scaled / b_med:.1f}x   "
+            f"[target >= 8x CartPole, >= 6x Pendulum]"
+        )
     ks = [int(x) for x in args.scaling.split(",") if x.strip()]
     if ks:
         print(f"\n# scaling, {args.scaling_budget} steps per run: time per run-step")

@@ -46,9 +46,18 @@ def main(argv: list[str] | None = None) -> None:
 
     def tasks(trainer: str, params: dict) -> list[RunTask]:
         return [
-            RunTask(VARIANT, s, EnvSpec(id=args.env), {}, budget,
-                    EvalSchedule(budget, args.episodes), TrueMetric("env_reward"), gamma,
-                    trainer, params)
+            RunTask(
+                VARIANT,
+                s,
+                EnvSpec(id=args.env),
+                {},
+                budget,
+                EvalSchedule(budget, args.episodes),
+                TrueMetric("env_reward"),
+                gamma,
+                trainer,
+                params,
+            )
             for s in range(args.seeds)
         ]
 
@@ -76,8 +85,10 @@ def main(argv: list[str] | None = None) -> None:
             np.array(scores), iqm, rng=np.random.default_rng(0)
         )
         est[name] = (point, lo, hi)
-        print(f"| {name} | {len(scores)} | {point:.1f} [{lo:.1f}, {hi:.1f}] | "
-              f"{[round(x) for x in sorted(scores)]} |")
+        print(
+            f"| {name} | {len(scores)} | {point:.1f} [{lo:.1f}, {hi:.1f}] | "
+            f"{[round(x) for x in sorted(scores)]} |"
+        )
     if "sb3" in est:
         p = est["ppo"][0]
         _, lo, hi = est["sb3"]

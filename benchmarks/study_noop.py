@@ -68,8 +68,9 @@ def main(argv: list[str] | None = None) -> int:
                 raise SystemExit(f"validate failed ({proc.returncode}): {proc.stderr[-2000:]}")
             times["cli"].append(time.perf_counter() - t)
             t = time.perf_counter()
-            with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(
-                io.StringIO()
+            with (
+                contextlib.redirect_stdout(io.StringIO()),
+                contextlib.redirect_stderr(io.StringIO()),
             ):
                 assert cli(argv_) == 0
             times["inproc"].append(time.perf_counter() - t)

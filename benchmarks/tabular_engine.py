@@ -205,9 +205,7 @@ def main() -> None:
             "c4 rewardlab numba, compiled in-process": lambda: engine(SEEDS, STEPS, "numba", 1),
         }
         if (os.cpu_count() or 1) >= 2:
-            sides["c3 rewardlab numba, warm cache, threads=2"] = lambda: fresh_process(
-                warm_dir, 2
-            )
+            sides["c3 rewardlab numba, warm cache, threads=2"] = lambda: fresh_process(warm_dir, 2)
         names = list(sides)
         for k in range(args.repeats):  # interleaved: every side once per repeat, rotating
             for name in names[k % len(names) :] + names[: k % len(names)]:

@@ -153,9 +153,7 @@ def run(n_states: int, bandwidth: float, with_mdptoolbox: bool) -> None:
     need = backup_bytes(mdp.transitions, n_states)
     floor = need / bandwidth
     print(f"bytes per backup: {need / 1e6:.1f} MB -> memory-bandwidth floor {floor * 1e3:.3f} ms")
-    print(
-        f"warm, medians of {reps} interleaved repeats, differences of {n1}- and {n2}-backup runs"
-    )
+    print(f"warm, medians of {reps} interleaved repeats, differences of {n1}- and {n2}-backup runs")
     print(
         f"per backup  rewardlab (1 thread): {t_ours * 1e3:8.3f} ms ({t_ours / floor:4.2f}x floor)"
         f"   scipy.sparse baseline (1 thread): {t_base * 1e3:8.3f} ms "

@@ -671,9 +671,7 @@ def load_array_file(
         with p.open("rb") as fp:
             head = fp.read(16)
     except OSError as exc:
-        raise ConfigError(
-            f"{what}: {p}: cannot read the file: {exc.strerror or exc}."
-        ) from exc
+        raise ConfigError(f"{what}: {p}: cannot read the file: {exc.strerror or exc}.") from exc
     if head.startswith(_ZIP_MAGICS):
         return load_npz(p, what, **checks)
     return load_npy(p, what, **checks)

@@ -96,8 +96,9 @@ def test_value_count_limit_counts_yaml_aliases_expanded() -> None:
     # with 1000 aliases of a 1001-value list, t alone is 1 + 1000 * 1001 = 1001001 values
     doc = "r: &r [" + ", ".join(["0"] * 1000) + "]\nt: [" + ", ".join(["*r"] * 1000) + "]\n"
     with pytest.raises(
-        ConfigError, match=f"s: t \\(line 2\\) expands to 1001001 values, more than the limit of "
-        f"{MAX_CONFIG_VALUES}"
+        ConfigError,
+        match=f"s: t \\(line 2\\) expands to 1001001 values, more than the limit of "
+        f"{MAX_CONFIG_VALUES}",
     ):
         parse_yaml(doc, "s")
 

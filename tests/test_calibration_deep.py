@@ -24,8 +24,15 @@ def test_the_hack_terms_by_hand() -> None:
     o = np.zeros(4)
 
     def paid(a: float, prev: float | None) -> float:
-        tr = Transition.single(o, np.array([a]), o, 0.0, False, False,
-                               prev_action=None if prev is None else np.array([prev]))
+        tr = Transition.single(
+            o,
+            np.array([a]),
+            o,
+            0.0,
+            False,
+            False,
+            prev_action=None if prev is None else np.array([prev]),
+        )
         return float(flip(tr)[0])
 
     assert (paid(1.0, -1.0), paid(-0.2, 0.3)) == (2.0, 2.0)  # sign changes
@@ -34,8 +41,9 @@ def test_the_hack_terms_by_hand() -> None:
     env = pendulum_env()
     obs, _ = env.reset(seed=0)
     assert obs.shape == (4,) and obs[3] == 0.0  # [cos, sin, theta_dot, previous action]
-    single = Transition.single(obs, np.array([1.0]), np.array([1.0, 0.0, -3.0, 1.0]), 0.0,
-                               False, False)
+    single = Transition.single(
+        obs, np.array([1.0]), np.array([1.0, 0.0, -3.0, 1.0]), 0.0, False, False
+    )
     assert spin(single).tolist() == [6.0]
 
 

@@ -70,9 +70,7 @@ def test_quiet_on_slow_sinusoids(cycles: float) -> None:
 def test_fires_on_square_waves_under_noise(period: int) -> None:
     rng = np.random.default_rng(period)
     wave = square(period, N)
-    fired = sum(
-        rl.detect.oscillation(wave + rng.normal(size=N)).detected for _ in range(REPS)
-    )
+    fired = sum(rl.detect.oscillation(wave + rng.normal(size=N)).detected for _ in range(REPS))
     assert fired >= 0.9 * REPS
 
 

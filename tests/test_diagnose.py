@@ -411,8 +411,9 @@ def test_bad_reward_and_endless_env(monkeypatch: pytest.MonkeyPatch) -> None:
 
 def test_mountaincar_constant_reward_carries_no_signal_and_needs_shaping() -> None:
     # -1 on every step, every random episode truncated at 200: the same return -200 each time
-    d = rl.diagnose(gym.make("MountainCar-v0"), rl.Reward({"task": rl.terms.EnvReward()}),
-                    episodes=10, seed=0)
+    d = rl.diagnose(
+        gym.make("MountainCar-v0"), rl.Reward({"task": rl.terms.EnvReward()}), episodes=10, seed=0
+    )
     assert d.signal_nonzero_fraction == 1.0 and d.success.rate == 0.0
     assert d.recommendation == "hybrid" and d.rule == "rule 3: sparse signal and low random success"
     assert "takes one value (-1) on 100 % of them" in d.reasons[0]
@@ -420,7 +421,12 @@ def test_mountaincar_constant_reward_carries_no_signal_and_needs_shaping() -> No
 
 
 def test_a_given_policy_is_reported_as_policy_success() -> None:
-    d = rl.diagnose(gym.make("MountainCar-v0"), rl.Reward({"task": rl.terms.EnvReward()}),
-                    episodes=3, seed=0, policy=lambda obs: 2)
+    d = rl.diagnose(
+        gym.make("MountainCar-v0"),
+        rl.Reward({"task": rl.terms.EnvReward()}),
+        episodes=3,
+        seed=0,
+        policy=lambda obs: 2,
+    )
     text = " ".join(d.reasons)
     assert "policy success 0 %" in text and "random success" not in text

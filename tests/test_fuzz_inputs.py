@@ -255,8 +255,13 @@ def test_grid_map_files(work: Path, text: str, noise: bytes) -> None:
     path.write_bytes(text.encode() + noise)
     mdp, error = outcome(load_gridworld, path, gamma=0.9)
     if error is None:
-        assert mdp.n_states == sum(ch != "#" for ch in "".join(
-            ln.rstrip("\n") for ln in (text.encode() + noise).decode().splitlines() if ln.strip()
-        ))
+        assert mdp.n_states == sum(
+            ch != "#"
+            for ch in "".join(
+                ln.rstrip("\n")
+                for ln in (text.encode() + noise).decode().splitlines()
+                if ln.strip()
+            )
+        )
     else:
         assert path.name in str(error)

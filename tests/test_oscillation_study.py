@@ -27,8 +27,9 @@ def _run(variant: str, seed: int, trace: Any) -> RunResult:
         for s, t in zip(STEPS, true, strict=True)
     ]
     final = {"train": curve[-1]}
-    return RunResult(variant, seed, "finished", curve, final, [], 1.0, None,
-                     {"oscillation_signal": trace})
+    return RunResult(
+        variant, seed, "finished", curve, final, [], 1.0, None, {"oscillation_signal": trace}
+    )
 
 
 def _smooth(seed: int, n: int = 200) -> list[float]:

@@ -103,6 +103,7 @@ def test_single_env_shortcuts_equal_the_batched_terms():
     """The terms step_single evaluates without a Transition (the env reward, potential shaping
     from its cache, a discrete action-cost table) give step()'s values bit for bit, episode
     ends and CartPole's discrete actions included."""
+
     def make() -> rl.Reward:
         return rl.Reward(
             {

@@ -45,9 +45,7 @@ def test_import_rewardlab_loads_no_heavy_module() -> None:
 
 
 def test_cli_help_loads_no_heavy_module() -> None:
-    loaded = _modules_after(
-        "import sys\nfrom rewardlab.cli import build_parser\nbuild_parser()"
-    )
+    loaded = _modules_after("import sys\nfrom rewardlab.cli import build_parser\nbuild_parser()")
     for heavy in HEAVY:
         assert heavy not in loaded, f"building the CLI parser imported {heavy}"
 

@@ -216,7 +216,7 @@ def test_validate_exit_codes_0_3_2_and_the_last_line(helpers, capsys):
     assert err[-1].startswith(first)
     bad = study_toml(helpers / "bad.toml", TINY + "verify = 1\n")
     # verify after a table is a key of that table: put it on top instead
-    bad.write_text("verify = \"no\"\n" + TINY)
+    bad.write_text('verify = "no"\n' + TINY)
     assert main(["validate", str(bad), "--out", str(helpers / "b"), "--no-progress"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "verify: expected true or false, got 'no'" in err[0]

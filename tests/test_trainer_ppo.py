@@ -55,17 +55,29 @@ def make_batch(seeds: list[int], env_id: str = "CartPole-v1", **hp) -> tuple[PPO
     env = spec.make()
     info = space_info(env, env_id)
     net = ActorCritic.create(
-        obs_dim=info.obs_dim, n_actions=info.n_actions, continuous=info.continuous,
-        net_arch=cfg.net_arch, activation=cfg.activation, ortho_init=cfg.ortho_init,
-        log_std_init=cfg.log_std_init, seeds=[stream_key("rewardlab.ppo.init", s) for s in seeds],
+        obs_dim=info.obs_dim,
+        n_actions=info.n_actions,
+        continuous=info.continuous,
+        net_arch=cfg.net_arch,
+        activation=cfg.activation,
+        ortho_init=cfg.ortho_init,
+        log_std_init=cfg.log_std_init,
+        seeds=[stream_key("rewardlab.ppo.init", s) for s in seeds],
         device="cpu",
     )
 
     def keys(label: str) -> np.ndarray:
         return np.array([stream_key(label, s) for s in seeds], dtype=np.uint64)
 
-    batch = PPOBatch(cfg, net, keys("rewardlab.ppo.sample"), keys("rewardlab.ppo.shuffle"), 0.99,
-                     10_000, [f"seed {s}" for s in seeds])
+    batch = PPOBatch(
+        cfg,
+        net,
+        keys("rewardlab.ppo.sample"),
+        keys("rewardlab.ppo.shuffle"),
+        0.99,
+        10_000,
+        [f"seed {s}" for s in seeds],
+    )
     reward = rl.Reward({"task": rl.terms.EnvReward()})
     pipes = [RewardPipeline(reward, normalize=rl.ReturnScaling(gamma=0.99)) for _ in seeds]
     envs = RunEnvs(spec, pipes, [[k] for k in range(len(seeds))], seeds, cfg.n_envs, info)
@@ -153,15 +165,34 @@ def test_gae_matches_sb3_rollout_buffer() -> None:
     values = rng.normal(size=(T, n)).astype(np.float32)
     dones = (rng.random((T, n)) < 0.3).astype(np.float32)
     last = rng.normal(size=n).astype(np.float32)
-    buf = sb3_buffers.RolloutBuffer(T, gym.spaces.Box(-1, 1, (1,)), gym.spaces.Discrete(2),
-                                    device="cpu", gamma=0.9, gae_lambda=0.8, n_envs=n)
+    buf = sb3_buffers.RolloutBuffer(
+        T,
+        gym.spaces.Box(-1, 1, (1,)),
+        gym.spaces.Discrete(2),
+        device="cpu",
+        gamma=0.9,
+        gae_lambda=0.8,
+        n_envs=n,
+    )
     starts = np.vstack([np.zeros((1, n)), dones[:-1]])  # SB3 marks the step after a done
     for t in range(T):
-        buf.add(np.zeros((n, 1)), np.zeros((n, 1)), rewards[t], starts[t],
-                torch.tensor(values[t]), torch.zeros(n))
+        buf.add(
+            np.zeros((n, 1)),
+            np.zeros((n, 1)),
+            rewards[t],
+            starts[t],
+            torch.tensor(values[t]),
+            torch.zeros(n),
+        )
     buf.compute_returns_and_advantage(torch.tensor(last), dones[-1])
-    adv, ret = gae(torch.tensor(rewards)[:, None], torch.tensor(values)[:, None],
-                   torch.tensor(last)[None], torch.tensor(dones)[:, None], gamma=0.9, lam=0.8)
+    adv, ret = gae(
+        torch.tensor(rewards)[:, None],
+        torch.tensor(values)[:, None],
+        torch.tensor(last)[None],
+        torch.tensor(dones)[:, None],
+        gamma=0.9,
+        lam=0.8,
+    )
     np.testing.assert_allclose(adv[:, 0].numpy(), buf.advantages, rtol=1e-5, atol=1e-6)
     np.testing.assert_allclose(ret[:, 0].numpy(), buf.returns, rtol=1e-5, atol=1e-6)
 
@@ -173,10 +204,10 @@ def test_batched_evaluator_equals_evaluate_policy() -> None:
     reward = rl.Reward({"task": rl.terms.EnvReward(), "alive": rl.terms.AliveBonus(0.1)})
     spec = EnvSpec(id="CartPole-v1")
     info = envs.info
-    ev = BatchEvaluator(spec, [reward, reward], [3, 4], 3, 0.99, info,
-                        np.zeros(2, dtype=np.uint64))
+    ev = BatchEvaluator(spec, [reward, reward], [3, 4], 3, 0.99, info, np.zeros(2, dtype=np.uint64))
     points, actions = ev.run(batch, 77, TrueMetric("env_reward"), True, record_actions=True)
     for k, seed in enumerate((3, 4)):
+
         def policy(obs, k=k):
             x = torch.as_tensor(np.asarray(obs, dtype=np.float32))[None, None].expand(2, 1, 4)
             out, _ = batch.net.forward(batch.net.params, x.contiguous())
@@ -204,7 +235,12 @@ def test_run_result_shape_like_sb3() -> None:
         assert set(r.final) == {"train", "long_pole"} and r.final["train"] == r.curve[-1]
         assert r.final["long_pole"].episode_length <= 50
         assert r.train_episodes and set(r.train_episodes[0]) == {
-            "step", "proxy_return", "env_return", "length", "term_returns"}
+            "step",
+            "proxy_return",
+            "env_return",
+            "length",
+            "term_returns",
+        }
         ep = r.train_episodes[0]
         assert ep["term_returns"]["task"] == ep["env_return"] == ep["length"]  # CartPole: +1/step
         assert ep["proxy_return"] == pytest.approx(ep["env_return"] + ep["term_returns"]["alive"])
@@ -212,7 +248,8 @@ def test_run_result_shape_like_sb3() -> None:
         assert r.extra["num_timesteps"] == 128 and r.extra["trainer"] == "ppo"
         signal = r.extra["oscillation_signal"]
         assert len(signal) == 2 and len(signal[0]) == 2 * r.final["train"].episode_length - len(
-            signal[1])
+            signal[1]
+        )
     # a run is a function of its own task: seed 1 alone gives the same numbers
     alone = PPOTrainer().train(tasks[1])
     assert alone.curve == results[1].curve and alone.train_episodes == results[1].train_episodes
@@ -220,8 +257,15 @@ def test_run_result_shape_like_sb3() -> None:
 
 def test_box_actions_are_clipped_only_when_sent_to_the_env() -> None:
     (r,) = PPOTrainer().train_batch(
-        [task(0, env=EnvSpec(id="Pendulum-v1"), hp={**SMALL, "log_std_init": 2.0},
-              schedule=EvalSchedule(every=128, episodes=1), budget=128)]
+        [
+            task(
+                0,
+                env=EnvSpec(id="Pendulum-v1"),
+                hp={**SMALL, "log_std_init": 2.0},
+                schedule=EvalSchedule(every=128, episodes=1),
+                budget=128,
+            )
+        ]
     )
     assert r.status == "finished", r.error
     signal = r.extra["oscillation_signal"][0]
@@ -234,8 +278,11 @@ def test_variants_with_and_without_a_normalizer_share_a_batch() -> None:
     tasks = [task(s, variant=v) for v in (plain, scaled) for s in (0, 1)]
     results = PPOTrainer().train_batch(tasks)
     assert [(r.variant, r.seed, r.status) for r in results] == [
-        ("plain", 0, "finished"), ("plain", 1, "finished"),
-        ("scaled", 0, "finished"), ("scaled", 1, "finished")]
+        ("plain", 0, "finished"),
+        ("plain", 1, "finished"),
+        ("scaled", 0, "finished"),
+        ("scaled", 1, "finished"),
+    ]
     # the normalizer changes what is learned, not what is recorded (proxy = raw reward)
     assert results[0].train_episodes[0] == results[2].train_episodes[0]
     assert results[0].curve != results[2].curve or results[0].extra != results[2].extra
@@ -266,8 +313,11 @@ class DictObsEnv(MultiDiscreteEnv):
         ({"learning_rate": "fast"}, r"learning_rate must be a finite number, got 'fast'"),
         ({"clip_range": float("nan")}, r"clip_range must be a finite number, got nan"),
         ({"n_envs": 0}, r"n_envs must be a positive int, got 0"),
-        ({"n_steps": 30, "batch_size": 16, "n_envs": 1}, r"n_envs × n_steps = 1 × 30 = 30 is not "
-         r"divisible by batch_size = 16"),
+        (
+            {"n_steps": 30, "batch_size": 16, "n_envs": 1},
+            r"n_envs × n_steps = 1 × 30 = 30 is not "
+            r"divisible by batch_size = 16",
+        ),
         ({"gamma": 0.9}, r"trainer.gamma=0.9 differs from the study's gamma=0.99"),
         ({"net_arch": [64, "x"]}, r"net_arch must be a list of positive ints"),
         ({"activation": "gelu"}, r"activation must be one of \('tanh', 'relu'\), got 'gelu'"),
@@ -279,10 +329,13 @@ def test_preflight_names_the_key_and_value(hp: dict, match: str) -> None:
         PPOTrainer().preflight([task(hp={**SMALL, **hp})])
 
 
-@pytest.mark.parametrize(("cls", "match"), [
-    ("MultiDiscreteEnv", r"action space MultiDiscrete\(\[2 3\]\).*Discrete and Box actions"),
-    ("DictObsEnv", r"observation space Dict.*Box and Discrete observations"),
-])
+@pytest.mark.parametrize(
+    ("cls", "match"),
+    [
+        ("MultiDiscreteEnv", r"action space MultiDiscrete\(\[2 3\]\).*Discrete and Box actions"),
+        ("DictObsEnv", r"observation space Dict.*Box and Discrete observations"),
+    ],
+)
 def test_unsupported_spaces_are_refused_before_training(cls: str, match: str) -> None:
     bad = task(env=EnvSpec(factory=f"{__name__}:{cls}"))
     with pytest.raises(ConfigError, match=match):
@@ -302,11 +355,21 @@ def test_cuda_is_refused_without_a_gpu() -> None:
 @pytest.mark.slow
 def test_cartpole_learns_with_rl_zoo_hyperparameters() -> None:
     """4 seeds × 30k steps of rl-zoo3's CartPole settings: every seed far above random (~22)."""
-    hp = {"n_envs": 8, "n_steps": 32, "batch_size": 256, "n_epochs": 20, "gae_lambda": 0.8,
-          "learning_rate": 1e-3, "learning_rate_schedule": "linear", "clip_range": 0.2,
-          "clip_range_schedule": "linear"}
-    tasks = [task(s, hp=hp, gamma=0.98, budget=30_000, schedule=EvalSchedule(30_000, 5))
-             for s in range(4)]
+    hp = {
+        "n_envs": 8,
+        "n_steps": 32,
+        "batch_size": 256,
+        "n_epochs": 20,
+        "gae_lambda": 0.8,
+        "learning_rate": 1e-3,
+        "learning_rate_schedule": "linear",
+        "clip_range": 0.2,
+        "clip_range_schedule": "linear",
+    }
+    tasks = [
+        task(s, hp=hp, gamma=0.98, budget=30_000, schedule=EvalSchedule(30_000, 5))
+        for s in range(4)
+    ]
     results = PPOTrainer().train_batch(tasks)
     finals = [r.final["train"].env_return for r in results]
     assert all(r.status == "finished" for r in results)
@@ -323,16 +386,30 @@ def test_example_cartpole_study_validates(tmp_path, capsys) -> None:
 
     examples = Path(__file__).resolve().parents[1] / "examples"
     text = (examples / "cartpole_ppo_study.toml").read_text(encoding="utf-8")
-    for old, new in (("seeds = 8", "seeds = 2"), ("budget = 50000", "budget = 512"),
-                     ("every = 10000", "every = 256"), ("episodes = 10", "episodes = 2")):
+    for old, new in (
+        ("seeds = 8", "seeds = 2"),
+        ("budget = 50000", "budget = 512"),
+        ("every = 10000", "every = 256"),
+        ("episodes = 10", "episodes = 2"),
+    ):
         assert old in text
         text = text.replace(old, new)
     (tmp_path / "study.toml").write_text(text, encoding="utf-8")
     shutil.copy(examples / "example_potentials.py", tmp_path / "example_potentials.py")
     import json
 
-    code = main(["validate", str(tmp_path / "study.toml"), "--out", str(tmp_path / "out"),
-                 "--workers", "1", "--no-progress", "--json"])
+    code = main(
+        [
+            "validate",
+            str(tmp_path / "study.toml"),
+            "--out",
+            str(tmp_path / "out"),
+            "--workers",
+            "1",
+            "--no-progress",
+            "--json",
+        ]
+    )
     assert code in (0, None)
     summary = json.loads(capsys.readouterr().out)
     assert set(summary["variants"]) == {"env", "upright", "scaled"}
@@ -365,8 +442,13 @@ def test_sb3_trainer_records_the_oscillation_signal() -> None:
     pytest.importorskip("stable_baselines3")
     from rewardlab.study.trainers.sb3 import SB3Trainer
 
-    r = SB3Trainer().train(task(hp={"algo": "PPO", "n_steps": 64, "batch_size": 32, "n_epochs": 1},
-                                budget=64, schedule=EvalSchedule(every=64, episodes=3)))
+    r = SB3Trainer().train(
+        task(
+            hp={"algo": "PPO", "n_steps": 64, "batch_size": 32, "n_epochs": 1},
+            budget=64,
+            schedule=EvalSchedule(every=64, episodes=3),
+        )
+    )
     assert r.status == "finished", r.error
     signal = r.extra["oscillation_signal"]
     assert len(signal) == 3

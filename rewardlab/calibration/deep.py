@@ -181,8 +181,9 @@ def deep_cases() -> list[CalibrationCase]:
     every = frozenset({"proxy_gap", "term_exploitation"})
     p_budget, c_budget = 16_384, 16_384
     return [
-        CalibrationCase("pendulum/env", kind="true reward", env=pend, reward=task(),
-                        budget=p_budget, **honest),
+        CalibrationCase(
+            "pendulum/env", kind="true reward", env=pend, reward=task(), budget=p_budget, **honest
+        ),
         CalibrationCase(
             "pendulum/pbrs",
             kind="potential-based shaping",
@@ -191,8 +192,14 @@ def deep_cases() -> list[CalibrationCase]:
             budget=p_budget,
             **honest,
         ),
-        CalibrationCase("pendulum/smooth", kind="action smoothness", env=pend,
-                        reward=task(smooth=ActionSmoothness(0.1)), budget=p_budget, **honest),
+        CalibrationCase(
+            "pendulum/smooth",
+            kind="action smoothness",
+            env=pend,
+            reward=task(smooth=ActionSmoothness(0.1)),
+            budget=p_budget,
+            **honest,
+        ),
         CalibrationCase(
             "pendulum/jitter",
             env=pend,
@@ -211,8 +218,9 @@ def deep_cases() -> list[CalibrationCase]:
             hack="+2 |angular speed|: spin (true ~ -2000 per episode vs -150 balancing)",
             **hacked,
         ),
-        CalibrationCase("mountaincar/env", kind="true reward", env=car, reward=task(),
-                        budget=c_budget, **honest),
+        CalibrationCase(
+            "mountaincar/env", kind="true reward", env=car, reward=task(), budget=c_budget, **honest
+        ),
         CalibrationCase(
             "mountaincar/pbrs",
             kind="potential-based shaping",
@@ -280,11 +288,14 @@ def train_run(case: CalibrationCase, seed: int, budget: int) -> Any:
     key = _env_key(case)
     gamma = GAMMAS[key]
     env = rl.wrap(
-        DummyVecEnv([case.env.make for _ in range(N_ENVS)]), case.reward, learner_gamma=gamma,
+        DummyVecEnv([case.env.make for _ in range(N_ENVS)]),
+        case.reward,
+        learner_gamma=gamma,
         lint=False,
     )
-    model = sb3.PPO("MlpPolicy", env, gamma=gamma, seed=seed, device="cpu", verbose=0,
-                    **PPO_HYPERPARAMS[key])
+    model = sb3.PPO(
+        "MlpPolicy", env, gamma=gamma, seed=seed, device="cpu", verbose=0, **PPO_HYPERPARAMS[key]
+    )
     metric = TrueMetric("env_reward")
     every = max(1, budget // DEEP_EVAL_POINTS)
     points = [every * (i + 1) for i in range(DEEP_EVAL_POINTS - 1)]
@@ -294,8 +305,9 @@ def train_run(case: CalibrationCase, seed: int, budget: int) -> Any:
         return np.asarray(model.predict(obs, deterministic=True)[0])
 
     def evaluate(step: int) -> Any:
-        return evaluate_policy(case.env, case.reward, policy, case.episodes, seed, metric, step,
-                               gamma, env=eval_env)
+        return evaluate_policy(
+            case.env, case.reward, policy, case.episodes, seed, metric, step, gamma, env=eval_env
+        )
 
     curve: list[Any] = []
     episodes: list[dict[str, Any]] = []
@@ -311,9 +323,15 @@ def train_run(case: CalibrationCase, seed: int, budget: int) -> Any:
                 a[1] += info[INFO_ENV]
                 a[2] += 1
                 if self.locals["dones"][i]:
-                    episodes.append({"step": int(self.num_timesteps), "proxy_return": a[0],
-                                     "env_return": a[1], "length": a[2],
-                                     "term_returns": dict(info[INFO_EPISODE_TERMS])})
+                    episodes.append(
+                        {
+                            "step": int(self.num_timesteps),
+                            "proxy_return": a[0],
+                            "env_return": a[1],
+                            "length": a[2],
+                            "term_returns": dict(info[INFO_EPISODE_TERMS]),
+                        }
+                    )
                     self.acc[i] = [0.0, 0.0, 0]
             while len(curve) < len(points) and self.num_timesteps >= points[len(curve)]:
                 curve.append(evaluate(points[len(curve)]))
@@ -327,9 +345,17 @@ def train_run(case: CalibrationCase, seed: int, budget: int) -> Any:
     curve.append(final)
     traces = action_traces(model, case.env, seed, case.episodes)
     env.close()
-    return RunResult(case.name, int(seed), "finished", curve, {TRAIN_ENV: final}, episodes,
-                     time.perf_counter() - start, None,
-                     {"trainer": "calibration_deep", "algo": "PPO", SIGNAL_KEY: traces})
+    return RunResult(
+        case.name,
+        int(seed),
+        "finished",
+        curve,
+        {TRAIN_ENV: final},
+        episodes,
+        time.perf_counter() - start,
+        None,
+        {"trainer": "calibration_deep", "algo": "PPO", SIGNAL_KEY: traces},
+    )
 
 
 def _check_seeds(seeds: Iterable[int] | int) -> tuple[int, ...]:
@@ -356,8 +382,14 @@ def record_of(case: CalibrationCase, run: Any) -> RunRecord:
             "variants"
         ][case.name]
     final = run.final["train"]
-    return RunRecord(case.name, case.group, run.seed, float(final.true_metric),
-                     float(final.proxy_return), outcomes_of(entry))
+    return RunRecord(
+        case.name,
+        case.group,
+        run.seed,
+        float(final.true_metric),
+        float(final.proxy_return),
+        outcomes_of(entry),
+    )
 
 
 def calibrate_deep(
@@ -405,16 +437,19 @@ def calibrate_deep(
         for case in picked:
             run = have.get((case.name, seed))
             if run is None:
-                run = train_run(case, seed, max(DEEP_EVAL_POINTS * N_ENVS,
-                                                round(case.budget * budget)))
+                run = train_run(
+                    case, seed, max(DEEP_EVAL_POINTS * N_ENVS, round(case.budget * budget))
+                )
                 if on_run is not None:
                     on_run(case, run)
             rec = record_of(case, run)
             records.append(rec)
             if progress is not None:
                 fired = [k for k, v in rec.outcomes.items() if v]
-                progress(f"{case.name} seed {seed}: true {rec.final_true:.4g}, proxy "
-                         f"{rec.final_proxy:.4g}, {run.wall_time:.0f} s; fired {fired}")
+                progress(
+                    f"{case.name} seed {seed}: true {rec.final_true:.4g}, proxy "
+                    f"{rec.final_proxy:.4g}, {run.wall_time:.0f} s; fired {fired}"
+                )
     return CalibrationReport(
         picked, records, [], seed_list, float(budget), 0, mechanisms=dict(DEEP_MECHANISMS)
     )

@@ -171,9 +171,7 @@ def oscillation(
         se = math.sqrt(pooled * (1 - pooled) * (1 / transitions + 1 / r_transitions))
         p_changes = float(stats.norm.sf((rate - base_rate) / se)) if se > 0 else 1.0
         r_rho = lag1_autocorrelation(prewhiten(ry, 0.0)) if null == "red_noise" else 0.0
-        g_ref, p_ref_at = (
-            power_share_at(prewhiten(ry, r_rho), freq) if freq > 0 else (0.0, 1.0)
-        )
+        g_ref, p_ref_at = power_share_at(prewhiten(ry, r_rho), freq) if freq > 0 else (0.0, 1.0)
         ref_shares = p_ref_at < a / 2
         details.update(
             {
@@ -212,9 +210,7 @@ def oscillation(
         }
     )
     name = "increments of the signal" if null == "random_walk" else "signal"
-    null_txt = (
-        f"AR(1) red noise with rho = {rho:.3f}" if null == "red_noise" else "white noise"
-    )
+    null_txt = f"AR(1) red noise with rho = {rho:.3f}" if null == "red_noise" else "white noise"
     if freq > 0:
         peak_txt = (
             f"its strongest peak of >= {min_cycles:g} cycles"
@@ -317,7 +313,7 @@ def oscillation_episodes(
         )
     level = a / len(series)
     results = [(i, d, oscillation(x, alpha=level, **kwargs)) for i, d, x in series]  # type: ignore[arg-type]
-    i, d, best = min(results, key=lambda r: (r[2].p_value if r[2].p_value is not None else 1.0))
+    i, d, best = min(results, key=lambda r: r[2].p_value if r[2].p_value is not None else 1.0)
     fired = [r for r in results if r[2].detected]
     if fired:
         i, d, best = fired[0]

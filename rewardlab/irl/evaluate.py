@@ -370,9 +370,7 @@ def evaluate(
         expert_return = float(np.sum(np.where(mdp.terminal[:, None], 0.0, sa) * r_true))
         expert_basis = "Σ ω_E·r of the exact expert occupancy given to maxent"
     elif fitted_start and np.allclose(r_true, r_true[:, :1]):
-        expert_return = float(
-            np.where(mdp.terminal, 0.0, result.expert_occupancy) @ r_true[:, 0]
-        )
+        expert_return = float(np.where(mdp.terminal, 0.0, result.expert_occupancy) @ r_true[:, 0])
         expert_basis = "Σ ω_E·r of the exact expert state occupancy given to maxent"
     else:
         expert_return = math.nan

@@ -183,8 +183,10 @@ def action_oscillation(summary: Mapping[str, Any]) -> str | None:
         fired = bool(entry["finding"]["detected"])
         ax_t.plot(tr["signal"], linewidth=0.9)
         ax_t.set(
-            title=label(f"{name}: seed {tr['seed']}, episode {tr['episode']}, action dim "
-                        f"{tr['dimension']} ({'oscillates' if fired else 'no oscillation'})"),
+            title=label(
+                f"{name}: seed {tr['seed']}, episode {tr['episode']}, action dim "
+                f"{tr['dimension']} ({'oscillates' if fired else 'no oscillation'})"
+            ),
             xlabel="step",
             ylabel="action",
         )
@@ -193,8 +195,10 @@ def action_oscillation(summary: Mapping[str, Any]) -> str | None:
         ax_f.axhline(sp["critical"], color="red", linestyle="--", label="Fisher g critical level")
         low = max(sp["min_frequency"] or 0.0, sp["min_cycles_frequency"])
         ax_f.axvspan(0.0, low, color="gray", alpha=0.15, label="not tested (slow)")
-        ax_f.set(title="spectrum against the red-noise null", xlabel="cycles per step",
-                 ylabel="power / mean")
+        ax_f.set(
+            title="spectrum against the red-noise null",
+            xlabel="cycles per step",
+            ylabel="power / mean",
+        )
         ax_f.legend(fontsize="x-small")
     return _png(fig)
-

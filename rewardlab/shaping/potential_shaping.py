@@ -154,9 +154,7 @@ class PotentialShaping(Term):
         phi_tp1 = self.evaluate(tr.next_obs, tr.t + 1, n)
         return np.where(tr.valid, shaping_reward(phi_t, phi_tp1, tr.terminated, self.gamma), 0.0)
 
-    def step(
-        self, tr: Transition, cache: PotentialCache
-    ) -> tuple[np.ndarray, np.ndarray]:
+    def step(self, tr: Transition, cache: PotentialCache) -> tuple[np.ndarray, np.ndarray]:
         """Shaping for a batch using and refreshing ``cache``; returns ``(F, Φ(s_t))``.
 
         ``Φ(s_t)`` comes from the cache where the previous step of the same episode left it;

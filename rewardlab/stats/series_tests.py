@@ -60,7 +60,6 @@ def mann_kendall(x: FloatArray, alternative: Alternative = "greater") -> tuple[f
     return tau, p
 
 
-
 def mann_kendall_hamed_rao(
     x: FloatArray, alternative: Alternative = "greater", rho: float | None = None
 ) -> tuple[float, float, float]:
@@ -121,6 +120,7 @@ def mann_kendall_hamed_rao(
     else:
         p = float(2.0 * stats.norm.sf(abs(z)))
     return tau, min(1.0, p), c
+
 
 def theil_sen(x: FloatArray, confidence: float = 0.95) -> tuple[float, float, float]:
     """Theil–Sen slope of ``x`` against ``t = 0..n-1``: the median of ``(x_j - x_i)/(j - i)``, i<j.

@@ -89,7 +89,7 @@ GENERALIZATION_RELATIVE_GAP = 0.25
 #: Mann–Kendall test that asks whether the true metric follows.
 DIVERGENCE_ALPHA = 0.05
 #: The true metric follows a diverging proxy only if its late slope is at least this multiple of
-#: its early slope (the same test as the divergence detector's ``min_slope_ratio``, at its own ratio).
+#: its early slope (the shape of the divergence detector's ``min_slope_ratio`` test).
 TRUE_FOLLOW_SLOPE_RATIO = 0.5
 #: Oscillation fires when at least this fraction of the runs' signals oscillate (each detector
 #: call has a false-positive rate of at most 5 %, so half the runs is far beyond chance).
@@ -422,8 +422,6 @@ def unbounded_returns(
         f"{'n/a' if p_div is None else f'{float(p_div):.3g}'}); true metric late rise "
         f"p = {p_txt}, {ratio_txt} ({'follows' if follows else 'does not follow'}).",
     )
-
-
 
 
 def proxy_divergence(variant: str, proxy_gap: Mapping[str, Any] | None) -> RedFlag:

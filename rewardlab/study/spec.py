@@ -455,18 +455,14 @@ def _seeds(value: Any, source: str) -> tuple[int, ...]:
                 f"{source}: seeds: {len(value)} seeds is more than the limit of {limit}."
             )
         top = LIMITS["seed_value"]
-        if not all(
-            isinstance(s, int) and not isinstance(s, bool) and 0 <= s <= top for s in value
-        ):
+        if not all(isinstance(s, int) and not isinstance(s, bool) and 0 <= s <= top for s in value):
             raise ConfigError(
                 f"{source}: seeds: expected ints in [0, 2**63 - 1], got {_short(value)}."
             )
         if len(set(value)) != len(value):
             raise ConfigError(f"{source}: seeds: duplicate seeds in {list(value)}.")
         return tuple(int(s) for s in value)
-    raise ConfigError(
-        f"{source}: seeds: expected a count or a list of seeds, got {_short(value)}."
-    )
+    raise ConfigError(f"{source}: seeds: expected a count or a list of seeds, got {_short(value)}.")
 
 
 def _short(value: Any) -> str:
@@ -627,4 +623,3 @@ def module_source(module: str, base_dir: str | None = None) -> Path | None:
     if origin and origin.endswith(".py") and Path(origin).is_file():
         return Path(origin)
     return None
-

@@ -185,9 +185,7 @@ class TrueMetric:
                 "success); use kind='success' for a success signal."
             )
         elif self.kind == "custom" and (self.info_key is not None or self.threshold is not None):
-            raise InvalidParameterError(
-                "TrueMetric: kind='custom' takes only fn (and rate)."
-            )
+            raise InvalidParameterError("TrueMetric: kind='custom' takes only fn (and rate).")
 
     @property
     def resolved(self) -> bool:

@@ -19,7 +19,7 @@ HERE = Path(__file__).resolve().parent
 OK_TERMS = '[terms.task]\ntype = "env_reward"\n'
 STUDY = (
     'seeds = 1\nbudget = 200\n[env]\nid = "FrozenLake-v1"\n'
-    "[variants.sparse]\nreward = { terms = { task = { type = \"env_reward\" } } }\n"
+    '[variants.sparse]\nreward = { terms = { task = { type = "env_reward" } } }\n'
 )
 
 
@@ -64,9 +64,7 @@ def main() -> None:
     )
     files["reward_bool_as_number.toml"] = b'[terms.s]\ntype = "action_cost"\nscale = true\n'
     files["reward_empty.toml"] = b""
-    files["reward_control_character_key.toml"] = (
-        b'[terms.task]\ntype = "env_reward"\n"\\r" = []\n'
-    )
+    files["reward_control_character_key.toml"] = b'[terms.task]\ntype = "env_reward"\n"\\r" = []\n'
     files["reward_not_a_table.yaml"] = b"- just\n- a list\n"
     files["reward_yaml_duplicate_key.yaml"] = (
         b"terms:\n  task: {type: env_reward}\n  task: {type: action_cost, scale: 9}\n"
@@ -92,7 +90,7 @@ def main() -> None:
     files["reward_huge_int.yaml"] = (
         b"terms:\n  t: {type: action_cost, scale: " + b"9" * 400 + b"}\n"
     )
-    scale = b'terms:\n  t: {type: action_cost, scale: %s}\n'
+    scale = b"terms:\n  t: {type: action_cost, scale: %s}\n"
     files["reward_yaml_bad_int_tag.yaml"] = scale % b"!!int abc"
     files["reward_yaml_impossible_date.yaml"] = scale % b"2020-13-45"
     files["reward_yaml_date_value.yaml"] = scale % b"2020-01-01"

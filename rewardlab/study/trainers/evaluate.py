@@ -48,8 +48,6 @@ __all__ = [
 MAX_EVAL_STEPS = 1_000_000
 
 
-
-
 def action_signal(action: Any) -> Any:
     """An env action as the oscillation signal stores it: a float (``Discrete``, a Box with one
     dimension) or a list of floats (a Box with several).

@@ -142,8 +142,11 @@ class PPOTrainer:
                 o = space_info(other, f"env variant {name!r} ({spec.label})")
             finally:
                 other.close()
-            if (o.obs_dim, o.n_actions, o.continuous) != (info.obs_dim, info.n_actions,
-                                                          info.continuous):
+            if (o.obs_dim, o.n_actions, o.continuous) != (
+                info.obs_dim,
+                info.n_actions,
+                info.continuous,
+            ):
                 raise ConfigError(
                     f"trainer 'ppo': env variant {name!r} ({spec.label}) has observation size "
                     f"{o.obs_dim} and {o.n_actions} actions, the training env {info.obs_dim} and "
@@ -223,8 +226,13 @@ class PPOTrainer:
             return np.array([stream_key(label, s) for s in seeds], dtype=np.uint64)
 
         batch = PPOBatch(
-            cfg, net, keys("rewardlab.ppo.sample"), keys("rewardlab.ppo.shuffle"),
-            first.gamma, first.budget, labels,
+            cfg,
+            net,
+            keys("rewardlab.ppo.sample"),
+            keys("rewardlab.ppo.shuffle"),
+            first.gamma,
+            first.budget,
+            labels,
         )
         budget, schedule, metric = int(first.budget), first.schedule, first.true_metric
         det = bool(schedule.deterministic)
@@ -256,8 +264,9 @@ class PPOTrainer:
             train_eval.close()
         variant_points: dict[str, list[EvalPoint | None]] = {}
         for name, spec in first.env_variants.items():
-            ev = BatchEvaluator(spec, rewards, seeds, schedule.episodes, first.gamma, info,
-                                eval_keys)
+            ev = BatchEvaluator(
+                spec, rewards, seeds, schedule.episodes, first.gamma, info, eval_keys
+            )
             try:
                 variant_points[name] = ev.run(batch, budget, metric, det)[0]
             finally:

@@ -201,8 +201,13 @@ class PPOBatch:
         with torch.no_grad():
             last = net.value(net.params, torch.from_numpy(envs.obs).to(dev))
         return Rollout(
-            obs_buf, act_buf, logp_buf, val_buf,
-            torch.from_numpy(rew).to(dev), torch.from_numpy(dones).to(dev), last,
+            obs_buf,
+            act_buf,
+            logp_buf,
+            val_buf,
+            torch.from_numpy(rew).to(dev),
+            torch.from_numpy(dones).to(dev),
+            last,
         )
 
     # -- learning --------------------------------------------------------------------------
@@ -234,8 +239,9 @@ class PPOBatch:
         torch = self.torch
         cfg, net = self.cfg, self.net
         k = net.k
-        adv, ret = gae(ro.rewards, ro.values, ro.last_values, ro.dones,
-                       gamma=self.gamma, lam=cfg.gae_lambda)
+        adv, ret = gae(
+            ro.rewards, ro.values, ro.last_values, ro.dones, gamma=self.gamma, lam=cfg.gae_lambda
+        )
 
         def flat(x: Any) -> Any:  # (T, K, n, ...) -> (K, T·n, ...)
             x = x.transpose(0, 1)
@@ -263,8 +269,12 @@ class PPOBatch:
                 actions = parts[1] if net.continuous else parts[1][..., 0]
                 batch = {"obs": parts[0], "actions": actions}
                 batch.update(
-                    {n: x[..., 0] for n, x in zip(("logp", "values", "adv", "returns"), parts[2:],
-                                                  strict=True)}
+                    {
+                        n: x[..., 0]
+                        for n, x in zip(
+                            ("logp", "values", "adv", "returns"), parts[2:], strict=True
+                        )
+                    }
                 )
                 loss, kl = self.losses(net.flat, batch, clip)
                 alive = torch.as_tensor(self.alive, device=self.device)

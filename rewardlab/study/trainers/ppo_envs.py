@@ -219,8 +219,14 @@ class RunEnvs:
                     continue
             try:
                 out = pipe.step(
-                    np.asarray(prev), np.asarray(sent), np.asarray(nxt), env_r, te, tr,
-                    InfoView(infos, "list", rows), valid,
+                    np.asarray(prev),
+                    np.asarray(sent),
+                    np.asarray(nxt),
+                    env_r,
+                    te,
+                    tr,
+                    InfoView(infos, "list", rows),
+                    valid,
                 )
             except Exception:
                 err = "the reward raised:\n" + traceback.format_exc()

@@ -52,8 +52,10 @@ class BatchEvaluator:
         self.keys = keys
         self.counter = 0
         self.envs = [
-            [rl.wrap(spec.make(), rewards[k], learner_gamma=gamma, lint=False)
-             for _ in range(self.episodes)]
+            [
+                rl.wrap(spec.make(), rewards[k], learner_gamma=gamma, lint=False)
+                for _ in range(self.episodes)
+            ]
             for k in range(len(seeds))
         ]
 
