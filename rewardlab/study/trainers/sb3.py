@@ -41,15 +41,13 @@ from typing import Any
 
 import numpy as np
 
-from rewardlab.errors import ConfigError, require_extra
+from rewardlab.errors import require_extra
 from rewardlab.study.trainers.base import failed_result
+from rewardlab.study.trainers.sb3_checks import ALGORITHMS, check_sb3_hyperparams
 from rewardlab.study.types import TRAIN_ENV, EvalPoint, RunResult
 from rewardlab.wrappers.info_keys import INFO_ENV, INFO_EPISODE_TERMS, INFO_RAW
 
 __all__ = ["ALGORITHMS", "SB3Trainer"]
-
-#: The algorithms the trainer accepts (``hyperparams["algo"]``).
-ALGORITHMS = ("PPO", "DQN", "SAC", "A2C")
 
 
 class SB3Trainer:
@@ -64,7 +62,6 @@ class SB3Trainer:
         See :mod:`rewardlab.study.trainers.sb3_checks`; each distinct ``[trainer]`` table and
         training env is checked once.
         """
-        from rewardlab.study.trainers.sb3_checks import check_sb3_hyperparams
 
         seen: set[str] = set()
         for task in tasks:
@@ -101,25 +98,13 @@ class SB3Trainer:
         )
 
         torch.set_num_threads(1)  # type: ignore[attr-defined]
+        # the same checks as preflight (one definition): a run started without it fails alike
+        check_sb3_hyperparams(task.hyperparams, task.gamma)
         hp = dict(task.hyperparams)
         algo = str(hp.pop("algo", "PPO")).upper()
-        if algo not in ALGORITHMS:
-            raise ConfigError(
-                f"trainer 'sb3': algo must be one of {ALGORITHMS}, got {algo!r} (key trainer.algo)."
-            )
-        if "gamma" in hp and float(hp.pop("gamma")) != float(task.gamma):
-            raise ConfigError(
-                f"trainer 'sb3': trainer.gamma={task.hyperparams['gamma']!r} differs from the "
-                f"study's gamma={task.gamma!r}; the learner's discount is the study's gamma "
-                "(shaping and the linter rely on it). Remove trainer.gamma."
-            )
-        for key in ("env", "seed"):
-            if key in hp:
-                raise ConfigError(f"trainer 'sb3': trainer.{key} is set by rewardlab; remove it.")
+        hp.pop("gamma", None)  # equal to the study's (checked)
         policy_name = hp.pop("policy", "MlpPolicy")
         n_envs = hp.pop("n_envs", 1)
-        if isinstance(n_envs, bool) or not isinstance(n_envs, int) or n_envs < 1:
-            raise ConfigError(f"trainer 'sb3': n_envs must be a positive int, got {n_envs!r}.")
         hp.setdefault("device", "cpu")
         hp.setdefault("verbose", 0)
         variant = task.variant

@@ -23,9 +23,10 @@ from typing import Any
 
 from rewardlab.errors import ConfigError, require_extra
 
-__all__ = ["RULES", "check_sb3_hyperparams"]
+__all__ = ["ALGORITHMS", "RULES", "check_sb3_hyperparams"]
 
-_ALGORITHMS = ("PPO", "DQN", "SAC", "A2C")
+#: The algorithms trainer ``"sb3"`` accepts (``trainer.algo``).
+ALGORITHMS = ("PPO", "DQN", "SAC", "A2C")
 
 
 def _number(lo: float | None, hi: float | None, *, lo_open: bool, hi_open: bool = False) -> Any:
@@ -122,9 +123,9 @@ def check_sb3_hyperparams(
     sb3 = require_extra("stable_baselines3", "sb3", "trainer 'sb3'")
     hp = dict(hyperparams)
     algo = hp.get("algo", "PPO")
-    if not isinstance(algo, str) or algo.upper() not in _ALGORITHMS:
+    if not isinstance(algo, str) or algo.upper() not in ALGORITHMS:
         raise ConfigError(
-            f"trainer 'sb3': trainer.algo must be one of {list(_ALGORITHMS)}, got {algo!r}."
+            f"trainer 'sb3': trainer.algo must be one of {list(ALGORITHMS)}, got {algo!r}."
         )
     algo = algo.upper()
     if "gamma" in hp and hp["gamma"] != gamma:
