@@ -57,7 +57,15 @@ from pathlib import Path
 from typing import Any
 
 from rewardlab.errors import ConfigError, RewardlabError
-from rewardlab.files import key_path, load_npy, parse_toml, parse_yaml, read_text_file
+from rewardlab.files import (
+    key_path,
+    load_npy,
+    one_line,
+    parse_toml,
+    parse_yaml,
+    read_text_file,
+    show_value,
+)
 from rewardlab.reward import Reward
 from rewardlab.shaping.potential_shaping import PotentialShaping
 from rewardlab.shaping.potentials import (
@@ -108,6 +116,11 @@ _CALLABLE_PARAMS = {
 }  # fmt: skip
 _ARRAY_FILE_PARAMS = {"table", "values"}
 _REF = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_][\w.]*$")
+
+
+def _show(value: Any) -> str:
+    """:func:`rewardlab.files.show_value` at this module's message width (80 characters)."""
+    return show_value(value, 80)
 
 
 @contextmanager
@@ -247,21 +260,7 @@ def reward_from_dict(
     try:
         return Reward(terms, weights, on_nonfinite=spec.get("on_nonfinite", "raise"))
     except RewardlabError as exc:
-        raise ConfigError(f"{source}: {_flat(exc)}") from exc
-
-
-def _show(value: Any, limit: int = 80) -> str:
-    """``repr(value)``, shortened to ``limit`` characters for a one-line message."""
-    try:
-        text = repr(value)
-    except ValueError:  # an int too long to print
-        return f"<a {type(value).__name__} too long to print>"
-    return text if len(text) <= limit else f"{text[: limit - 5]}...{text[-2:]}"
-
-
-def _flat(exc: BaseException) -> str:
-    """An exception's message on one line."""
-    return " ".join(str(exc).split())
+        raise ConfigError(f"{source}: {one_line(exc)}") from exc
 
 
 def _number(value: Any, where: str) -> float:
@@ -384,9 +383,11 @@ def _build(
         try:
             obj = factory(**kwargs)
         except RewardlabError as exc:
-            raise ConfigError(f"{where}: {_flat(exc)}") from exc
+            raise ConfigError(f"{where}: {one_line(exc)}") from exc
         except (TypeError, ValueError, OverflowError) as exc:
-            raise ConfigError(f"{where}: cannot build {_show(type_name)}: {_flat(exc)}.") from exc
+            raise ConfigError(
+                f"{where}: cannot build {_show(type_name)}: {one_line(exc)}."
+            ) from exc
     if kind == "term" and not isinstance(obj, Term):
         if callable(obj):
             return FunctionTerm(obj)

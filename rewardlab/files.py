@@ -60,9 +60,11 @@ __all__ = [
     "load_array_file",
     "load_npy",
     "load_npz",
+    "one_line",
     "parse_toml",
     "parse_yaml",
     "read_text_file",
+    "show_value",
 ]
 
 MAX_TEXT_BYTES = 1 << 20
@@ -132,7 +134,13 @@ def key_path(prefix: str, key: object) -> str:
     return f"{prefix}.{label}" if prefix else label
 
 
-def _show(value: object, limit: int = 60) -> str:
+def show_value(value: object, limit: int = 60) -> str:
+    """``repr(value)`` shortened to ``limit`` characters, for a one-line error message.
+
+    Example:
+        >>> show_value("x" * 100, limit=12)
+        "'xxxxxx...x'"
+    """
     try:
         text = repr(value)
     except ValueError:  # an int too long to print
@@ -140,7 +148,8 @@ def _show(value: object, limit: int = 60) -> str:
     return text if len(text) <= limit else f"{text[: limit - 5]}...{text[-2:]}"
 
 
-def _one_line(text: object) -> str:
+def one_line(text: object) -> str:
+    """``str(text)`` with its white space (newlines too) folded to single spaces."""
     return " ".join(str(text).split())
 
 
@@ -151,10 +160,10 @@ def parse_toml(text: str, source: str) -> dict[str, Any]:
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{source}: not valid TOML: {_one_line(exc)}.") from exc
+        raise ConfigError(f"{source}: not valid TOML: {one_line(exc)}.") from exc
     except ValueError as exc:  # e.g. an integer of more than 4300 digits
         raise ConfigError(
-            f"{source}: a value cannot be read: {_one_line(exc)[:160]}. Write a shorter number."
+            f"{source}: a value cannot be read: {one_line(exc)[:160]}. Write a shorter number."
         ) from exc
     except RecursionError:
         raise ConfigError(
@@ -192,9 +201,9 @@ def parse_yaml(text: str, source: str) -> Any:
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
         parts = [str(x) for x in (exc.context, exc.problem) if x]
         problem = ", ".join(parts) or "malformed document"
-        raise ConfigError(f"{source}: not valid YAML{where}: {_one_line(problem)}.") from exc
+        raise ConfigError(f"{source}: not valid YAML{where}: {one_line(problem)}.") from exc
     except yaml.YAMLError as exc:
-        raise ConfigError(f"{source}: not valid YAML: {_one_line(exc)}.") from exc
+        raise ConfigError(f"{source}: not valid YAML: {one_line(exc)}.") from exc
     except RecursionError:
         raise ConfigError(
             f"{source}: YAML nested too deeply to parse (the limit is {MAX_NESTING_DEPTH} "
@@ -223,8 +232,8 @@ def _strict_safe_loader(yaml: Any, base: type) -> type:
                         continue
                     if first is not None:
                         raise ConfigError(
-                            f"{self.source}: line {line}: key {_show(key)} is given twice in one "
-                            f"mapping (first on line {first}); YAML would keep only the last. "
+                            f"{self.source}: line {line}: key {show_value(key)} is given twice in "
+                            f"one mapping (first on line {first}); YAML would keep only the last. "
                             "Delete or rename one of them."
                         )
                     seen[key] = line
@@ -239,7 +248,7 @@ def _strict_safe_loader(yaml: Any, base: type) -> type:
                 value = node.value if isinstance(node, yaml.ScalarNode) else node.tag
                 raise ConfigError(
                     f"{self.source}: line {node.start_mark.line + 1}: cannot read "
-                    f"{_show(value)} as {node.tag.rsplit(':', 1)[-1]}: {_one_line(exc)[:120]}."
+                    f"{show_value(value)} as {node.tag.rsplit(':', 1)[-1]}: {one_line(exc)[:120]}."
                 ) from exc
 
     return StrictSafeLoader
@@ -395,7 +404,7 @@ def check_config_tree(data: Any, source: str) -> None:
             if value is not None and not isinstance(value, (str, int, float, bool)):
                 raise ConfigError(
                     f"{source}: {path or '<root>'}: a {type(value).__name__} value "
-                    f"({_show(value)}); rewardlab files hold only strings, numbers, booleans, "
+                    f"({show_value(value)}); rewardlab files hold only strings, numbers, booleans, "
                     "lists and tables. Quote it to make it a string."
                 )
             continue
@@ -412,7 +421,7 @@ def check_config_tree(data: Any, source: str) -> None:
                 if not isinstance(k, (str, int, float, bool)) and k is not None:
                     raise ConfigError(
                         f"{source}: {path or '<root>'}: a key of type {type(k).__name__} "
-                        f"({_show(k)}); keys are strings or numbers."
+                        f"({show_value(k)}); keys are strings or numbers."
                     )
                 stack.append((v, key_path(path, k), depth + 1))
         else:
@@ -486,7 +495,7 @@ def _read_header(fp: IO[bytes], where: str) -> tuple[tuple[int, ...], bool, np.d
     except Exception as exc:  # numpy parses the header with ast/tokenize: many error types
         raise ConfigError(
             f"{where}: the .npy header is corrupt or truncated ({type(exc).__name__}: "
-            f"{_one_line(exc)[:120]}). {_NPY_FIX}."
+            f"{one_line(exc)[:120]}). {_NPY_FIX}."
         ) from exc
     return tuple(int(d) for d in shape), bool(fortran), np.dtype(dtype)
 
@@ -511,7 +520,7 @@ def _read_data(
     try:
         buf = fp.read(nbytes)
     except (OSError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
-        raise ConfigError(f"{where}: cannot read the array data ({_one_line(exc)}).") from exc
+        raise ConfigError(f"{where}: cannot read the array data ({one_line(exc)}).") from exc
     if len(buf) < nbytes:
         raise ConfigError(
             f"{where}: truncated: its header declares shape {shape} of {dtype} ({nbytes} bytes) "
@@ -653,7 +662,7 @@ def load_npz(
         RuntimeError,  # encrypted members
     ) as exc:
         raise ConfigError(
-            f"{where}: a corrupt or unreadable .npz archive ({_one_line(exc)}). Write it again "
+            f"{where}: a corrupt or unreadable .npz archive ({one_line(exc)}). Write it again "
             "with np.savez."
         ) from exc
     return out
