@@ -18,14 +18,12 @@ from rewardlab.errors import ConfigError  # noqa: E402
 from rewardlab.pipeline import RewardPipeline  # noqa: E402
 from rewardlab.study import EnvSpec, EvalSchedule, RunTask, TrueMetric, VariantSpec  # noqa: E402
 from rewardlab.study.trainers import evaluate_policy, get_trainer  # noqa: E402
-from rewardlab.study.trainers.ppo import PPOTrainer  # noqa: E402
+from rewardlab.study.trainers.ppo import PPOTrainer, build_batch  # noqa: E402
 from rewardlab.study.trainers.ppo_config import PPOConfig  # noqa: E402
 from rewardlab.study.trainers.ppo_engine import PPOBatch  # noqa: E402
 from rewardlab.study.trainers.ppo_envs import RunEnvs, space_info  # noqa: E402
 from rewardlab.study.trainers.ppo_eval import BatchEvaluator  # noqa: E402
-from rewardlab.study.trainers.ppo_networks import ActorCritic  # noqa: E402
 from rewardlab.study.trainers.ppo_rollout import gae  # noqa: E402
-from rewardlab.study.trainers.rng import stream_key  # noqa: E402
 
 SMALL = {"n_envs": 2, "n_steps": 32, "batch_size": 16, "n_epochs": 2, "net_arch": [16, 16]}
 TASK_REWARD = {"terms": {"task": {"type": "env_reward"}}}
@@ -54,30 +52,7 @@ def make_batch(seeds: list[int], env_id: str = "CartPole-v1", **hp) -> tuple[PPO
     spec = EnvSpec(id=env_id)
     env = spec.make()
     info = space_info(env, env_id)
-    net = ActorCritic.create(
-        obs_dim=info.obs_dim,
-        n_actions=info.n_actions,
-        continuous=info.continuous,
-        net_arch=cfg.net_arch,
-        activation=cfg.activation,
-        ortho_init=cfg.ortho_init,
-        log_std_init=cfg.log_std_init,
-        seeds=[stream_key("rewardlab.ppo.init", s) for s in seeds],
-        device="cpu",
-    )
-
-    def keys(label: str) -> np.ndarray:
-        return np.array([stream_key(label, s) for s in seeds], dtype=np.uint64)
-
-    batch = PPOBatch(
-        cfg,
-        net,
-        keys("rewardlab.ppo.sample"),
-        keys("rewardlab.ppo.shuffle"),
-        0.99,
-        10_000,
-        [f"seed {s}" for s in seeds],
-    )
+    batch = build_batch(cfg, info, seeds, 0.99, 10_000, [f"seed {s}" for s in seeds], "cpu")
     reward = rl.Reward({"task": rl.terms.EnvReward()})
     pipes = [RewardPipeline(reward, normalize=rl.ReturnScaling(gamma=0.99)) for _ in seeds]
     envs = RunEnvs(spec, pipes, [[k] for k in range(len(seeds))], seeds, cfg.n_envs, info)

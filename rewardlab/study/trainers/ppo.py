@@ -71,7 +71,7 @@ from rewardlab.study.trainers.ppo_envs import SpaceInfo, space_info
 from rewardlab.study.trainers.rng import stream_key
 from rewardlab.study.types import TRAIN_ENV, EvalPoint, RunResult
 
-__all__ = ["PPOTrainer", "batch_key", "resolve_device"]
+__all__ = ["PPOTrainer", "batch_key", "build_batch", "resolve_device", "seed_keys"]
 
 
 def batch_key(task: Any) -> str:
@@ -103,6 +103,48 @@ def resolve_device(device: str) -> str:
             "False; trainer.device). Install a CUDA build of torch or use device = 'cpu'/'auto'."
         )
     return device
+
+
+def seed_keys(label: str, seeds: list[int]) -> np.ndarray:
+    """One random-stream key per run: ``stream_key(label, seed)`` (:mod:`.rng`), as uint64."""
+    return np.array([stream_key(label, s) for s in seeds], dtype=np.uint64)
+
+
+def build_batch(
+    cfg: PPOConfig,
+    info: SpaceInfo,
+    seeds: list[int],
+    gamma: float,
+    budget: int,
+    labels: list[str],
+    device: str,
+) -> Any:
+    """The :class:`~.ppo_engine.PPOBatch` of runs ``seeds``: K freshly initialized networks (each
+    from its run's ``"rewardlab.ppo.init"`` stream) and each run's sampling and shuffling streams.
+    """
+    from rewardlab.study.trainers.ppo_engine import PPOBatch
+    from rewardlab.study.trainers.ppo_networks import ActorCritic
+
+    net = ActorCritic.create(
+        obs_dim=info.obs_dim,
+        n_actions=info.n_actions,
+        continuous=info.continuous,
+        net_arch=cfg.net_arch,
+        activation=cfg.activation,
+        ortho_init=cfg.ortho_init,
+        log_std_init=cfg.log_std_init,
+        seeds=[stream_key("rewardlab.ppo.init", s) for s in seeds],
+        device=device,
+    )
+    return PPOBatch(
+        cfg,
+        net,
+        seed_keys("rewardlab.ppo.sample", seeds),
+        seed_keys("rewardlab.ppo.shuffle", seeds),
+        gamma,
+        budget,
+        labels,
+    )
 
 
 class PPOTrainer:
@@ -184,10 +226,8 @@ class PPOTrainer:
         torch: Any = require_extra("torch", "torch", "trainer 'ppo'")
         from rewardlab.checks import check_bounds
         from rewardlab.pipeline import RewardPipeline
-        from rewardlab.study.trainers.ppo_engine import PPOBatch
         from rewardlab.study.trainers.ppo_envs import RunEnvs
         from rewardlab.study.trainers.ppo_eval import BatchEvaluator
-        from rewardlab.study.trainers.ppo_networks import ActorCritic
 
         first = tasks[0]
         cfg = PPOConfig.from_hyperparams(first.hyperparams, first.gamma)
@@ -210,33 +250,10 @@ class PPOTrainer:
             groups.append([k])
             if v.normalize is None:
                 shared[v.name] = len(groups) - 1
-        net = ActorCritic.create(
-            obs_dim=info.obs_dim,
-            n_actions=info.n_actions,
-            continuous=info.continuous,
-            net_arch=cfg.net_arch,
-            activation=cfg.activation,
-            ortho_init=cfg.ortho_init,
-            log_std_init=cfg.log_std_init,
-            seeds=[stream_key("rewardlab.ppo.init", s) for s in seeds],
-            device=device,
-        )
-
-        def keys(label: str) -> np.ndarray:
-            return np.array([stream_key(label, s) for s in seeds], dtype=np.uint64)
-
-        batch = PPOBatch(
-            cfg,
-            net,
-            keys("rewardlab.ppo.sample"),
-            keys("rewardlab.ppo.shuffle"),
-            first.gamma,
-            first.budget,
-            labels,
-        )
+        batch = build_batch(cfg, info, seeds, first.gamma, int(first.budget), labels, device)
         budget, schedule, metric = int(first.budget), first.schedule, first.true_metric
         det = bool(schedule.deterministic)
-        eval_keys = keys("rewardlab.ppo.eval")
+        eval_keys = seed_keys("rewardlab.ppo.eval", seeds)
         envs = RunEnvs(first.env, pipelines, groups, seeds, cfg.n_envs, info)
         train_eval = BatchEvaluator(
             first.env, rewards, seeds, schedule.episodes, first.gamma, info, eval_keys
