@@ -102,7 +102,7 @@ def test_state_action_feature_gap_is_the_state_action_occupancy_gap() -> None:
     pi_e = rl.mdp.value_iteration(mdp).policy
     demos = rl.irl.rollouts(mdp, pi_e, 10, horizon=12, seed=0)
     res = rl.irl.maxent(mdp, x, demos, horizon=12, max_iter=30)
-    vis = rl.irl.occupancy(mdp, res.policy, horizon=12, initial=res.initial)
+    vis = rl.irl.visitation(mdp, res.policy, horizon=12, initial=res.initial)
     d = np.asarray(vis.per_step)
     learner_sa = np.einsum("t,ts,tsa->sa", 0.9 ** np.arange(12), d[:12], res.policy)
     by_hand = np.abs(learner_sa - res.expert_state_action).max()
