@@ -85,16 +85,14 @@ class RewardVecEnv(PipelineAccess, VecEnvWrapper):
             raise EnvInterfaceError("RewardVecEnv.step called before reset(); call reset() first.")
         obs, rewards, dones, infos = self.venv.step_wait()
         dones = np.asarray(dones, dtype=bool)
-        truncated = np.array(
-            [
-                bool(d and info.get("TimeLimit.truncated", False))
-                for d, info in zip(dones, infos, strict=True)
-            ]
-        )
-        terminated = dones & ~truncated
+        truncated = np.zeros(self.num_envs, dtype=bool)
+        terminated = dones
         next_obs = obs
-        if np.count_nonzero(dones):
+        if np.count_nonzero(dones):  # only then is there anything to read in the infos
             rows = np.flatnonzero(dones)
+            for i in rows.tolist():
+                truncated[i] = bool(infos[i].get("TimeLimit.truncated", False))
+            terminated = dones & ~truncated
             missing = [int(i) for i in rows if "terminal_observation" not in infos[i]]
             if missing:
                 raise EnvInterfaceError(
