@@ -46,7 +46,13 @@ if TYPE_CHECKING:
     from rewardlab.normalize import ReturnScaling, RewardZScore, RunningStats
     from rewardlab.pipeline import RewardPipeline
     from rewardlab.reward import Reward
-    from rewardlab.shaping import NegativeDistance, PotentialShaping, TablePotential, TimePotential
+    from rewardlab.shaping import (
+        LookAheadAdvice,
+        NegativeDistance,
+        PotentialShaping,
+        TablePotential,
+        TimePotential,
+    )
     from rewardlab.study import Study, StudyResults, load_study, run_study
     from rewardlab.transition import Transition
     from rewardlab.wrappers import PreviousActionObservation, wrap
@@ -60,6 +66,7 @@ __all__ = [
     "Diagnosis",
     "LintFinding",
     "LintReport",
+    "LookAheadAdvice",
     "NegativeDistance",
     "PotentialShaping",
     "PreviousActionObservation",

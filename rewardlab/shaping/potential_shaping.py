@@ -21,6 +21,9 @@ trajectory, not "both actions differ by the same F" (F depends on the action thr
 Example:
     >>> import numpy as np
     >>> from rewardlab.transition import Transition, step_index1
+
+if TYPE_CHECKING:
+    from rewardlab.shaping.advice import LookAheadAdvice
     >>> shaping = PotentialShaping(lambda obs: obs[:, 0], gamma=0.99)
     >>> tr = Transition.single(np.array([-1.0]), 0, np.array([-0.5]), 0.0, False, False)
     >>> round(float(shaping(tr)[0]), 10)   # 0.99·(−0.5) − (−1.0) = 0.505, not 0.495
@@ -32,7 +35,7 @@ Example:
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -117,6 +120,18 @@ class PotentialShaping(Term):
     def __init__(self, potential: Any, gamma: float) -> None:
         self.potential = potential
         self.gamma = check_gamma(gamma, "PotentialShaping")
+
+    @staticmethod
+    def look_ahead(potential: Any, gamma: float) -> LookAheadAdvice:
+        """Look-ahead advice with a state–action potential ``Φ(s, a)`` (Wiewiora et al., 2003).
+
+        ``F = γ·Φ(s', a') − Φ(s, a)`` needs the next action, so it is not a term of this
+        kind: this returns a :class:`~rewardlab.shaping.advice.LookAheadAdvice`, and the agent
+        must act on ``Q_shaped(s, a) + Φ(s, a)`` (see :mod:`rewardlab.shaping.advice`).
+        """
+        from rewardlab.shaping.advice import LookAheadAdvice
+
+        return LookAheadAdvice(potential, gamma)
 
     @property
     def potential(self) -> Potential:
