@@ -63,7 +63,8 @@ class AdviceReport:
         identity_error: ``max |Q_shaped − (Q* − Φ)|`` over non-terminal states, ``Q_shaped`` the
             fixed point of the shaped optimality operator (step 1 of the module docstring).
         policy_identity_error: ``max |Q^π_shaped − (Q^π − Φ)|`` for the corrected greedy π, the
-            left side from the shaped reward stream with ``a' = π(s')`` (step 2).
+            left side from the shaped reward stream with ``a' = π(s')`` (step 2); with γ = 1
+            over the pairs from which π terminates.
         corrected_changes: states whose corrected greedy set differs from the original optimal
             set (empty when ``invariant``).
         corrected_regret: ``V*(μ) − V^π(μ)`` under the original reward for the worst corrected
@@ -180,6 +181,7 @@ def shaped_q_iteration(
     ``Φ(s', b) = Q(s', b) = 0`` for a terminal ``s'``), then the expectation over ``P``. The
     stop ``‖Q_{k+1} − Q_k‖∞ < ε(1−γ)/(2γ)`` gives ``‖Q_{k+1} − Q_shaped‖∞ < ε/2`` (γ-contraction);
     with γ = 1 the stop ``< ε`` is a heuristic, as in :func:`rewardlab.mdp.value_iteration`.
+    The iteration starts at ``Q_0 = −Φ`` (``Q_0 + Φ = 0``, value iteration's ``V_0 = 0``).
     Returns ``(Q_shaped (S, A), iterations)``; Q is 0 at terminal states.
     """
     phi_t = np.asarray(phi, dtype=np.float64)
@@ -193,8 +195,11 @@ def shaped_q_iteration(
     phi_sa_rows = phi_t.reshape(-1)[rows]
     thresh = epsilon * (1 - gamma) / (2 * gamma) if 0 < gamma < 1 else epsilon
     cap = max_iter if max_iter is not None else (100_000 if gamma == 1.0 else 1_000_000)
-    q = np.zeros((n_s, n_a))
     live_rows = np.repeat(~term, n_a)
+    # Q_0 = −Φ, i.e. Q_0 + Φ = 0 as value iteration's V_0 = 0: with γ < 1 the start does not
+    # matter; with γ = 1 zero-reward loops make the fixed point depend on it, and from above
+    # (Q_0 + Φ > V*) a loop could keep a value it never earns.
+    q = np.where(live_rows.reshape(n_s, n_a), -phi_t, 0.0)
     starts = p.indptr[:-1]
     for k in range(1, cap + 1):
         b = np.argmax(q + phi_t, axis=1)  # corrected greedy next action per state
@@ -222,7 +227,8 @@ def shaped_policy_q(mdp: TabularMDP, phi: ArrayLike, policy: ArrayLike) -> Float
     ``s'``) lives on the Markov chain of state–action pairs ``(s, a) → (s', π(s'))``; this builds
     that chain as a :class:`~rewardlab.mdp.TabularMDP` with ``S·A`` states and one action and
     solves it with :func:`rewardlab.mdp.policy_evaluation` (a sparse LU solve). ``policy`` is a
-    deterministic int array ``(S,)``. Returns ``(S, A)``; 0 at terminal states.
+    deterministic int array ``(S,)``. Returns ``(S, A)``; 0 at terminal states, and with
+    γ = 1 NaN for the pairs from which π never reaches a terminal state (no finite return).
     """
     pi = as_policy(mdp, policy, "shaped_policy_q")
     if pi.ndim != 1:
@@ -242,8 +248,21 @@ def shaped_policy_q(mdp: TabularMDP, phi: ArrayLike, policy: ArrayLike) -> Float
     shape = (n_s * n_a, n_s * n_a)
     chain_p = sp.csr_matrix((p.data, (rows, cols)), shape=shape)
     chain_r = sp.csr_matrix((mdp.transition_reward + f, (rows, cols)), shape=shape)
-    chain = TabularMDP(chain_p, chain_r, gamma, terminal=np.repeat(term, n_a), absorb_terminal=True)
+    chain_term = np.repeat(term, n_a)
+    stuck = np.zeros(n_s * n_a, dtype=bool)
+    if gamma == 1.0:  # pairs that never reach a terminal state have no finite shaped return
+        reach = chain_term.copy()
+        while True:
+            grown = reach | (chain_p @ reach.astype(np.float64) > 0)
+            if np.array_equal(grown, reach):
+                break
+            reach = grown
+        stuck = ~reach
+    chain = TabularMDP(
+        chain_p, chain_r, gamma, terminal=chain_term | stuck, absorb_terminal=True
+    )
     v = policy_evaluation(chain, np.zeros(n_s * n_a, dtype=np.int64), method="direct")
+    v[stuck] = np.nan
     return v.reshape(n_s, n_a)
 
 
@@ -328,6 +347,7 @@ def advice_invariance(
     q_pi_sh = shaped_policy_q(mdp, phi, pi_c)
     q_pi = q_values(mdp, policy_evaluation(mdp, pi_c))
     pdiff = np.abs(q_pi_sh - (q_pi - phi_live))[live]
+    pdiff = pdiff[np.isfinite(pdiff)]  # γ = 1: pairs that never terminate are left out
     policy_identity = float(pdiff.max()) if pdiff.size else 0.0
     terminal_potentials = {
         (int(s), int(a)): float(phi[s, a]) for s, a in np.argwhere(term[:, None] & (np.abs(phi) > tol))
