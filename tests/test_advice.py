@@ -27,7 +27,10 @@ def test_look_ahead_constructor_and_table():
     advice = rl.PotentialShaping.look_ahead([[0.0, 1.0], [2.0, 4.0]], gamma=0.9)
     assert isinstance(advice, rl.LookAheadAdvice)
     f = advice.shaping(
-        np.array([0, 1]), np.array([1, 0]), np.array([1, 1]), np.array([1, 1]),
+        np.array([0, 1]),
+        np.array([1, 0]),
+        np.array([1, 1]),
+        np.array([1, 1]),
         terminated=np.array([False, True]),
     )
     assert f.tolist() == pytest.approx([0.9 * 4.0 - 1.0, -2.0])
@@ -110,7 +113,12 @@ def test_corrected_policy_invariant_on_random_mdps(seed, n_states, n_actions, ga
     rng = np.random.default_rng(seed)
     n_terminal = int(rng.integers(0, n_states // 2 + 1))
     mdp = random_mdp(
-        n_states, n_actions, min(3, n_states), rng, gamma=gamma, n_terminal=n_terminal,
+        n_states,
+        n_actions,
+        min(3, n_states),
+        rng,
+        gamma=gamma,
+        n_terminal=n_terminal,
         transition_rewards=bool(seed % 2),
     )
     phi = scale * rng.standard_normal((n_states, n_actions))

@@ -173,7 +173,7 @@ def test_vector_matches_reference(num_envs, mode, seed):
 
 
 def test_vector_next_step_by_hand():
-    """Two sub-envs, time limit 2: env 0 truncates, closed on its reset step by the agent's action."""
+    """Two sub-envs, time limit 2: both truncate, closed on the reset step by the agent's action."""
     envs = VectorAdviceEnv(SyncVectorEnv([make(2)] * 2), ADVICE)
     envs.reset()
     _, _, _, _, info = envs.step(np.array([0, 1]))  # Φ: env0 Φ(0,0)=0, env1 Φ(0,1)=1

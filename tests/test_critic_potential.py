@@ -21,8 +21,16 @@ def ppo():
     from stable_baselines3 import PPO
 
     torch.manual_seed(0)
-    model = PPO("MlpPolicy", "CartPole-v1", n_steps=128, batch_size=64, n_epochs=1, seed=0,
-                policy_kwargs={"net_arch": [16]}, device="cpu")
+    model = PPO(
+        "MlpPolicy",
+        "CartPole-v1",
+        n_steps=128,
+        batch_size=64,
+        n_epochs=1,
+        seed=0,
+        policy_kwargs={"net_arch": [16]},
+        device="cpu",
+    )
     model.learn(256)
     return model
 
@@ -42,8 +50,9 @@ def test_ppo_critic_matches_predict_values(ppo):
     np.testing.assert_allclose(values, ref.astype(np.float64), rtol=0, atol=0)
     assert np.ptp(values) > 0  # a trained critic, not a constant
     # as a shaping potential through the wrapper: F = γ·V(s') − V(s)
-    env = rl.wrap(gym.make("CartPole-v1"), rl.Reward({"v": rl.PotentialShaping(phi, gamma=0.99)}),
-                  lint=False)
+    env = rl.wrap(
+        gym.make("CartPole-v1"), rl.Reward({"v": rl.PotentialShaping(phi, gamma=0.99)}), lint=False
+    )
     s0, _ = env.reset(seed=0)
     s1, *_, info = env.step(0)
     v0, v1 = phi(np.stack([s0, s1]), np.zeros(2, dtype=np.int64))

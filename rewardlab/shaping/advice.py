@@ -125,7 +125,7 @@ class StateActionPotential:
 
 
 class StateActionTable(StateActionPotential):
-    """A table ``Φ(s, a) = values[s, a]`` for discrete observations and actions, shape ``(S, A)``."""
+    """A table ``Φ(s, a) = values[s, a]`` (shape ``(S, A)``) for discrete states and actions."""
 
     def __init__(self, values: Any) -> None:
         arr = np.asarray(values, dtype=np.float64)
@@ -165,7 +165,7 @@ class StateActionTable(StateActionPotential):
 
 
 def as_state_action_potential(spec: Any) -> StateActionPotential:
-    """``spec`` as a :class:`StateActionPotential`: a function ``(obs, action)`` or an (S, A) table."""
+    """``spec`` as a :class:`StateActionPotential` (a function ``(obs, action)`` or a table)."""
     if isinstance(spec, StateActionPotential):
         return spec
     if callable(spec):

@@ -21,9 +21,6 @@ trajectory, not "both actions differ by the same F" (F depends on the action thr
 Example:
     >>> import numpy as np
     >>> from rewardlab.transition import Transition, step_index1
-
-if TYPE_CHECKING:
-    from rewardlab.shaping.advice import LookAheadAdvice
     >>> shaping = PotentialShaping(lambda obs: obs[:, 0], gamma=0.99)
     >>> tr = Transition.single(np.array([-1.0]), 0, np.array([-0.5]), 0.0, False, False)
     >>> round(float(shaping(tr)[0]), 10)   # 0.99·(−0.5) − (−1.0) = 0.505, not 0.495
@@ -44,6 +41,9 @@ from rewardlab.errors import TermShapeError
 from rewardlab.shaping.potentials import Potential, StatePotential, as_potential
 from rewardlab.terms.base import Term
 from rewardlab.transition import Transition, step_index1
+
+if TYPE_CHECKING:
+    from rewardlab.shaping.advice import LookAheadAdvice
 
 __all__ = ["PotentialCache", "PotentialShaping", "shaping_reward"]
 

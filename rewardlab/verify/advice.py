@@ -111,7 +111,9 @@ class AdviceReport:
                 "uncorrected_changes": [c.__dict__ for c in self.uncorrected_changes],
                 "uncorrected_regret": self.uncorrected_regret,
                 "optimal_value": self.optimal_value,
-                "terminal_potentials": {f"{s},{a}": v for (s, a), v in self.terminal_potentials.items()},
+                "terminal_potentials": {
+                    f"{s},{a}": v for (s, a), v in self.terminal_potentials.items()
+                },
                 "iterations": self.iterations,
                 "gamma": self.gamma,
                 "tol": self.tol,
@@ -258,16 +260,17 @@ def shaped_policy_q(mdp: TabularMDP, phi: ArrayLike, policy: ArrayLike) -> Float
                 break
             reach = grown
         stuck = ~reach
-    chain = TabularMDP(
-        chain_p, chain_r, gamma, terminal=chain_term | stuck, absorb_terminal=True
-    )
+    chain = TabularMDP(chain_p, chain_r, gamma, terminal=chain_term | stuck, absorb_terminal=True)
     v = policy_evaluation(chain, np.zeros(n_s * n_a, dtype=np.int64), method="direct")
     v[stuck] = np.nan
     return v.reshape(n_s, n_a)
 
 
 def _changes(
-    a_o: NDArray[np.bool_], a_x: NDArray[np.bool_], pi_o: NDArray[np.int64], q_x: FloatArray,
+    a_o: NDArray[np.bool_],
+    a_x: NDArray[np.bool_],
+    pi_o: NDArray[np.int64],
+    q_x: FloatArray,
     live: NDArray[np.bool_],
 ) -> list[StateChange]:
     states = np.arange(a_o.shape[0])
@@ -285,7 +288,9 @@ def _changes(
     ]
 
 
-def _worst_regret(mdp: TabularMDP, allowed: NDArray[np.bool_], opt: float, eps: float, tol: float) -> float:
+def _worst_regret(
+    mdp: TabularMDP, allowed: NDArray[np.bool_], opt: float, eps: float, tol: float
+) -> float:
     try:
         worst = value_iteration(mdp, epsilon=eps, allowed=allowed, minimize=True)
     except ConvergenceError:
@@ -349,9 +354,8 @@ def advice_invariance(
     pdiff = np.abs(q_pi_sh - (q_pi - phi_live))[live]
     pdiff = pdiff[np.isfinite(pdiff)]  # γ = 1: pairs that never terminate are left out
     policy_identity = float(pdiff.max()) if pdiff.size else 0.0
-    terminal_potentials = {
-        (int(s), int(a)): float(phi[s, a]) for s, a in np.argwhere(term[:, None] & (np.abs(phi) > tol))
-    }
+    noted = np.argwhere(term[:, None] & (np.abs(phi) > tol))
+    terminal_potentials = {(int(s), int(a)): float(phi[s, a]) for s, a in noted}
     invariant = not corrected and identity <= tol and policy_identity <= tol
     return AdviceReport(
         invariant=invariant,

@@ -244,4 +244,3 @@ class VectorAdviceEnv(gym.vector.VectorWrapper):
             )
         final = info["final_obs"]
         return take_rows(obs, rows, [_row(final, int(i)) for i in rows])
-
