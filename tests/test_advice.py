@@ -164,3 +164,27 @@ def test_gridworld_advice_and_gamma_one():
     assert rep.invariant and rep.identity_error < 1e-6
     q, iters = shaped_q_iteration(mdp.with_gamma(0.9), phi)
     assert iters > 1 and np.all(np.isfinite(q))
+
+
+def test_q_learning_with_advice_learns_q_star_minus_phi():
+    """Sampled Q-learning with advice (a' = the corrected greedy action, as in the bootstrap)
+    converges to Q* − Φ; acting on Q_shaped + Φ is optimal, acting on Q_shaped is not."""
+    mdp = rl.mdp.gridworld(["S..#", ".H..", "...G"], gamma=0.9, slip=0.2)
+    n_s, n_a = mdp.n_states, mdp.n_actions
+    rng = np.random.default_rng(0)
+    phi = rng.uniform(-1, 1, size=(n_s, n_a))
+    advice = rl.LookAheadAdvice(phi, gamma=mdp.gamma)
+    q = np.zeros((n_s, n_a))
+    s, a = np.repeat(np.arange(n_s), n_a), np.tile(np.arange(n_a), n_s)  # any exploration
+    for k in range(1500):
+        s2, r, term = mdp.sample_step(s, a, rng)
+        b = advice.act(q[s2], s2)
+        f = advice.shaping(s, a, s2, b, term)
+        target = r + f + np.where(term, 0.0, mdp.gamma * q[s2, b])
+        q[s, a] += (1.0 + k) ** -0.7 * (target - q[s, a])
+    live = ~mdp.terminal
+    q_star = value_iteration(mdp, epsilon=1e-10).q
+    assert np.abs(q - (q_star - phi))[live].max() < 0.1
+    best = q_star.argmax(axis=1)
+    assert np.array_equal(advice.act(q, np.arange(n_s))[live], best[live])
+    assert not np.array_equal(q.argmax(axis=1)[live], best[live])
