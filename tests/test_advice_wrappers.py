@@ -214,3 +214,21 @@ def test_bad_arguments():
         VectorAdviceEnv(SyncVectorEnv([make()]), ADVICE, policy=3)
     with pytest.raises(EnvInterfaceError, match="reset"):
         VectorAdviceEnv(SyncVectorEnv([make()]), ADVICE).step(np.array([0]))
+
+
+def test_vector_disabled_mode_truncation_uses_policy_at_returned_obs():
+    envs = VectorAdviceEnv(
+        SyncVectorEnv([make(2)] * 2, autoreset_mode=AutoresetMode.DISABLED),
+        ADVICE,
+        policy=_always_one,
+    )
+    envs.reset()
+    envs.step(np.array([1, 0]))  # env0 Φ(0,1)=1; env1 Φ(0,0)=0
+    obs, _, term, trunc, info = envs.step(np.array([1, 1]))  # env0 Φ(1,1)=1.5; env1 Φ(0,1)=1
+    assert trunc.all() and obs[:, 0].tolist() == [2.0, 1.0]  # no autoreset: the final obs
+    assert info[INFO_ADVICE].tolist() == pytest.approx([0.9 * 1.5 - 1, 0.9 * 1 - 0])
+    # F = 0.9·Φ(s_T, π(s_T) = 1) − Φ(s_t, a_t): env0 0.9·2 − 1.5, env1 0.9·1.5 − 1
+    assert info[INFO_ADVICE_FINAL].tolist() == pytest.approx([0.3, 0.35])
+    envs.reset(options={"reset_mask": np.array([True, True])})
+    _, _, _, _, info = envs.step(np.array([0, 0]))
+    assert INFO_ADVICE not in info

@@ -8,13 +8,14 @@ critic comes from.
 
 Warning:
     A critic trained under the **same** reward the shaping is added to makes the shaping
-    circular: the learner's own estimate is fed back as reward, errors in it are rewarded, and if
-    the critic keeps training the potential moves with it (dynamic shaping, Devlin & Kudenko
-    2012: still invariant only if each state keeps the potential it was given when reached,
-    which :class:`~rewardlab.shaping.PotentialShaping` does within an episode). Use a critic
-    trained on another task, on an earlier or frozen reward, or from demonstrations, and freeze
-    it. :func:`potential_from_critic` warns (``rewardlab.errors.RewardlabWarning``, a
-    ``UserWarning``) unless ``warn=False``.
+    circular — above all the learner's own critic, trained on the shaped reward while it learns:
+    the learner's estimate is fed back as reward, its errors are rewarded, and a critic that keeps
+    training moves the potential (dynamic shaping, Devlin & Kudenko 2012: invariant only if each
+    state keeps the potential it was given when reached, which
+    :class:`~rewardlab.shaping.PotentialShaping` does within an episode). Use a separate critic,
+    trained before on the unshaped task reward (``Φ ≈ V*`` is the ideal potential) or on another
+    task, and freeze it. :func:`potential_from_critic` warns
+    (``rewardlab.errors.RewardlabWarning``, a ``UserWarning``) unless ``warn=False``.
 """
 
 from __future__ import annotations
@@ -31,10 +32,11 @@ from rewardlab.shaping.potentials import StatePotential
 __all__ = ["CriticPotential", "potential_from_critic"]
 
 CIRCULAR_WARNING = (
-    "potential_from_critic: shaping with a critic trained under the same reward makes the shaping "
-    "circular (its own value errors are paid back as reward, and a critic that keeps training "
-    "moves the potential). Use a critic trained on another task or a frozen earlier reward, and "
-    "freeze it; pass warn=False once you have checked this."
+    "potential_from_critic: a critic trained under the same reward the shaping is added to (above "
+    "all the learner's own critic, trained on the shaped reward) makes the shaping circular: its "
+    "value errors are paid back as reward, and a critic that keeps training moves the potential. "
+    "Use a separate critic, trained before on the unshaped task reward or another task, and "
+    "frozen; pass warn=False once you have checked this."
 )
 
 
