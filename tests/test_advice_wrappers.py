@@ -225,7 +225,8 @@ def test_vector_disabled_mode_truncation_uses_policy_at_returned_obs():
     envs.reset()
     envs.step(np.array([1, 0]))  # env0 Φ(0,1)=1; env1 Φ(0,0)=0
     obs, _, term, trunc, info = envs.step(np.array([1, 1]))  # env0 Φ(1,1)=1.5; env1 Φ(0,1)=1
-    assert trunc.all() and obs[:, 0].tolist() == [2.0, 1.0]  # no autoreset: the final obs
+    assert trunc.all() and not term.any()
+    assert obs[:, 0].tolist() == [2.0, 1.0]  # no autoreset: the final obs
     assert info[INFO_ADVICE].tolist() == pytest.approx([0.9 * 1.5 - 1, 0.9 * 1 - 0])
     # F = 0.9·Φ(s_T, π(s_T) = 1) − Φ(s_t, a_t): env0 0.9·2 − 1.5, env1 0.9·1.5 − 1
     assert info[INFO_ADVICE_FINAL].tolist() == pytest.approx([0.3, 0.35])
