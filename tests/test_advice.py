@@ -132,6 +132,12 @@ def test_corrected_policy_invariant_on_random_mdps(seed, n_states, n_actions, ga
     q_sh = shaped_policy_q(mdp, phi, pi)
     q_pi = q_values(mdp, policy_evaluation(mdp, pi))
     np.testing.assert_allclose(q_sh[live], (q_pi - phi)[live], atol=1e-9)
+    # and for a stochastic (ε-greedy) behaviour policy, what SARSA with advice learns
+    eps_greedy = np.full((n_states, n_actions), 0.2 / n_actions)
+    eps_greedy[np.arange(n_states), pi] += 0.8
+    q_sh = shaped_policy_q(mdp, phi, eps_greedy)
+    q_pi = q_values(mdp, policy_evaluation(mdp, eps_greedy))
+    np.testing.assert_allclose(q_sh[live], (q_pi - phi)[live], atol=1e-9)
     # agent side: acting on Q_shaped + Φ with the table potential gives an optimal action
     q_star = value_iteration(mdp, epsilon=1e-10).q
     advice = rl.LookAheadAdvice(phi, gamma=gamma)

@@ -225,31 +225,36 @@ def shaped_q_iteration(
 def shaped_policy_q(mdp: TabularMDP, phi: ArrayLike, policy: ArrayLike) -> FloatArray:
     """``Q^π_shaped(s, a)``: the expected shaped return of ``(s, a)`` then π, exactly (step 2).
 
-    The shaped reward ``R(s,a,s') + γΦ(s', π(s')) − Φ(s, a)`` (``Φ(s', ·) = 0`` for a terminal
-    ``s'``) lives on the Markov chain of state–action pairs ``(s, a) → (s', π(s'))``; this builds
-    that chain as a :class:`~rewardlab.mdp.TabularMDP` with ``S·A`` states and one action and
-    solves it with :func:`rewardlab.mdp.policy_evaluation` (a sparse LU solve). ``policy`` is a
-    deterministic int array ``(S,)``. Returns ``(S, A)``; 0 at terminal states, and with
-    γ = 1 NaN for the pairs from which π never reaches a terminal state (no finite return).
+    The shaped reward ``R(s,a,s') + γΦ(s', a') − Φ(s, a)`` with ``a' ~ π(·|s')`` (``Φ(s', ·) = 0``
+    for a terminal ``s'``) lives on the Markov chain of state–action pairs
+    ``(s, a) → (s', a')``, with probability ``P(s'|s,a)·π(a'|s')``; this builds that chain as a
+    :class:`~rewardlab.mdp.TabularMDP` with ``S·A`` states and one action and solves it with
+    :func:`rewardlab.mdp.policy_evaluation` (a sparse LU solve). It is what SARSA with advice
+    learns for its behaviour policy π. ``policy`` is an int array ``(S,)`` of actions or a
+    stochastic ``(S, A)`` table (e.g. ε-greedy). Returns ``(S, A)``; 0 at terminal states, and
+    with γ = 1 NaN for the pairs from which π never reaches a terminal state (no finite return).
     """
     pi = as_policy(mdp, policy, "shaped_policy_q")
-    if pi.ndim != 1:
-        raise InvalidParameterError(
-            "shaped_policy_q: policy must be deterministic, an int array (S,) of actions."
-        )
     phi_t = np.asarray(phi, dtype=np.float64)
     n_s, n_a, gamma = mdp.n_states, mdp.n_actions, mdp.gamma
     term = mdp.terminal
+    if pi.ndim == 1:
+        pi = np.eye(n_a)[pi]
     p = mdp.transitions
-    rows = np.repeat(np.arange(n_s * n_a), np.diff(p.indptr))
-    s2 = mdp.entry_next_states()
-    a2 = pi[s2]
-    cols = s2 * n_a + a2
+    rows0 = np.repeat(np.arange(n_s * n_a), np.diff(p.indptr))
+    s2_0 = mdp.entry_next_states()
+    # one chain entry per stored transition and next action: (s, a) → (s', a')
+    rows, s2, a2 = np.repeat(rows0, n_a), np.repeat(s2_0, n_a), np.tile(np.arange(n_a), rows0.size)
+    prob = np.repeat(p.data, n_a) * pi[s2, a2]
+    r = np.repeat(mdp.transition_reward, n_a)
+    keep = prob > 0
+    rows, s2, a2, prob, r = rows[keep], s2[keep], a2[keep], prob[keep], r[keep]
     live_next = ~term[s2]
     f = np.where(live_next, gamma * phi_t[s2, a2], 0.0) - phi_t.reshape(-1)[rows]
+    cols = s2 * n_a + a2
     shape = (n_s * n_a, n_s * n_a)
-    chain_p = sp.csr_matrix((p.data, (rows, cols)), shape=shape)
-    chain_r = sp.csr_matrix((mdp.transition_reward + f, (rows, cols)), shape=shape)
+    chain_p = sp.csr_matrix((prob, (rows, cols)), shape=shape)
+    chain_r = sp.csr_matrix((r + f, (rows, cols)), shape=shape)
     chain_term = np.repeat(term, n_a)
     stuck = np.zeros(n_s * n_a, dtype=bool)
     if gamma == 1.0:  # pairs that never reach a terminal state have no finite shaped return
