@@ -33,6 +33,7 @@ SECTIONS: dict[str, str] = {
     "generalization-gap": "Generalization gap",
     "red-flags": "Red flags",
     "oscillation": "Action oscillation",
+    "videos": "Show the agent",
     "findings": "Detector findings",
     "diagnostics": "Diagnostics",
     "failed-runs": "Failed runs",
@@ -411,8 +412,18 @@ def _load_plots() -> Any:
     return plots
 
 
-def render_html(summary: Mapping[str, Any]) -> str:
-    """The report page as a string (see :func:`write_report`)."""
+def render_html(
+    summary: Mapping[str, Any],
+    out_dir: str | os.PathLike[str] | None = None,
+    *,
+    video: bool = True,
+) -> str:
+    """The report page as a string (see :func:`write_report`).
+
+    ``out_dir``: the study directory whose ``videos/`` the "Show the agent" section embeds
+    (:mod:`rewardlab.report.video_section`); ``video=False`` leaves them out.
+    """
+    from rewardlab.report.video_section import video_section_body
     plots = _load_plots()
     title = summary.get("study", {}).get("name") or "validation study"
     note = (
@@ -471,6 +482,7 @@ def render_html(summary: Mapping[str, Any]) -> str:
                 "No run recorded an action trace (RunResult.extra['oscillation_signal']).",
             ),
         ),
+        _section("videos", video_section_body(out_dir, video)),
         _section("findings", _findings(summary)),
         _section("diagnostics", _diagnostics(summary)),
         _section("failed-runs", _failed(summary)),
@@ -502,12 +514,16 @@ def _atomic_write(path: Path, text: str) -> None:
         raise
 
 
-def write_report(summary: Mapping[str, Any], out_dir: str | os.PathLike[str]) -> Path:
+def write_report(
+    summary: Mapping[str, Any], out_dir: str | os.PathLike[str], *, video: bool = True
+) -> Path:
     """Write ``report.html`` and ``summary.json`` (the same dict) into ``out_dir``; return the page.
 
     The page is self-contained (inline CSS, base64 PNG plots, no scripts, no network). Plots need
     the ``report`` extra (matplotlib, imported only here); without it the page has tables only and
     says which extra to install. Both files are written atomically (temporary file + rename).
+    The "Show the agent" section embeds the animations in ``out_dir/videos`` (written by
+    :func:`rewardlab.video.write_study_videos`); ``video=False`` leaves them out.
 
     Example:
         >>> import tempfile
@@ -521,5 +537,5 @@ def write_report(summary: Mapping[str, Any], out_dir: str | os.PathLike[str]) ->
         out / SUMMARY_NAME, json.dumps(to_jsonable(summary), indent=2, allow_nan=False) + "\n"
     )
     page = out / REPORT_NAME
-    _atomic_write(page, render_html(summary))
+    _atomic_write(page, render_html(summary, out, video=video))
     return page

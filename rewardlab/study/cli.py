@@ -45,7 +45,17 @@ def _common(p: argparse.ArgumentParser, default_out: str) -> None:
         help="delete results of a different study found in --out instead of refusing",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _no_video(p)
     p.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
+
+
+def _no_video(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--no-video",
+        action="store_true",
+        help="no animations of the agent in the report (default: the first and median seed of "
+        "each variant, when the env renders rgb_array or ansi)",
+    )
 
 
 def register(subparsers: Any) -> None:
@@ -81,10 +91,14 @@ def register(subparsers: Any) -> None:
     report = subparsers.add_parser(
         "report",
         help="rebuild report.html and summary.json from a study directory",
-        description="Recompute the statistics of a study store and write its report again.",
+        description=(
+            "Recompute the statistics of a study store and write its report again. The "
+            "animations already in DIR/videos are embedded again (--no-video leaves them out)."
+        ),
     )
     report.add_argument("dir", help="the study directory (holds study.sqlite)")
     report.add_argument("--json", action="store_true", help="print the summary as JSON")
+    _no_video(report)
     report.set_defaults(func=_report)
 
 
@@ -100,6 +114,7 @@ def _run(study: Any, args: argparse.Namespace) -> int:
             force_new=args.force_new,
             ray_address=args.ray_address,
             progress=not args.no_progress,
+            video=not args.no_video,
         )
     except KeyboardInterrupt:
         return 130
@@ -166,6 +181,6 @@ def _report(args: argparse.Namespace) -> int:
 
     with Store.open(args.dir) as store:
         summary = summary_from_store(store)
-    path = write_report(summary, Path(args.dir))
+    path = write_report(summary, Path(args.dir), video=not args.no_video)
     _finish(summary, path, args.json)
     return 0

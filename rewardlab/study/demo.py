@@ -58,7 +58,11 @@ def demo_study(seeds: int = 16, budget: int = 300_000) -> Study:
     shaped = {"terms": {"task": task, "distance": shaping}, "weights": {"distance": 2.0}}
     return Study(
         name="demo: shaping FrozenLake 8x8",
-        env={"id": "FrozenLake-v1", "kwargs": {"map_name": "8x8", "is_slippery": True}},
+        env={
+            "id": "FrozenLake-v1",
+            # text frames for the report's animations (rendering happens only there)
+            "kwargs": {"map_name": "8x8", "is_slippery": True, "render_mode": "ansi"},
+        },
         variants={
             "sparse": {"terms": {"task": task}},
             "shaped": shaped,

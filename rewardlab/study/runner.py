@@ -121,6 +121,7 @@ def run_study(
     progress: bool = True,
     report: bool = True,
     stream: TextIO | None = None,
+    video: bool = True,
 ) -> StudyResults:
     """Run (or resume) ``study`` and write its report; see the module docstring.
 
@@ -137,12 +138,15 @@ def run_study(
         progress: show a progress bar (runs done / total, ETA) on ``stream``.
         report: write ``summary.json`` and ``report.html`` at the end.
         stream: where progress goes (default ``sys.stderr``).
+        video: with ``report``, record the animations of the report's "Show the agent" section
+            (:func:`rewardlab.video.write_study_videos`; a failure there is a note, never an
+            error); ``False`` (``--no-video``) records none.
     """
     from rewardlab.config import import_path
 
     with import_path(study.base_dir):
         return _run_study(
-            study, backend, workers, out, force_new, ray_address, progress, report, stream
+            study, backend, workers, out, force_new, ray_address, progress, report, stream, video
         )
 
 
@@ -156,6 +160,7 @@ def _run_study(
     progress: bool,
     report: bool,
     stream: TextIO | None,
+    video: bool = True,
 ) -> StudyResults:
     from rewardlab.study.preflight import preflight_study, preflight_trainer
     from rewardlab.study.trainers import get_trainer
@@ -218,7 +223,7 @@ def _run_study(
         results = store.results()
         digest = store.summary_digest()
         summary = None
-        if not ran and report and digest == _written_digest(out_dir):
+        if not ran and report and digest == _written_digest(out_dir) and _videos_as(out_dir, video):
             summary = _read_summary(out_dir)  # nothing changed: no statistics, no plots
         if summary is not None:
             report_path: Path | None = out_dir / "report.html"
@@ -227,8 +232,10 @@ def _run_study(
             report_path = None
             if report:
                 from rewardlab.report import write_report
+                from rewardlab.video.study import write_study_videos
 
-                report_path = write_report(summary, out_dir)
+                write_study_videos(study, results, out_dir, enabled=video)
+                report_path = write_report(summary, out_dir, video=video)
                 _write_digest(out_dir, digest)
     except BaseException:
         if store is not None and created and not store.count():
@@ -281,6 +288,17 @@ def _written_digest(out_dir: Path) -> str | None:
         return (out_dir / DIGEST_NAME).read_text(encoding="utf-8").strip()
     except (OSError, UnicodeDecodeError):
         return None
+
+
+def _videos_as(out_dir: Path, video: bool) -> bool:
+    """Whether the videos in ``out_dir`` were made with ``video`` on/off as asked now."""
+    from rewardlab.video.study import MANIFEST, VIDEO_DIR
+
+    try:
+        manifest = json.loads((out_dir / VIDEO_DIR / MANIFEST).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return not video
+    return bool(manifest.get("enabled")) == video
 
 
 def _write_digest(out_dir: Path, digest: str) -> None:

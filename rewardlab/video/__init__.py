@@ -6,7 +6,8 @@
   panel per frame, under a byte budget (the size rule in :mod:`rewardlab.video.encode`);
 - :func:`write_study_videos` — the study report's animations: per variant, the first seed's and
   the median seed's final evaluation episode;
-- ``rewardlab rollout`` (:mod:`rewardlab.video.cli`) — the same animation for a saved or user policy.
+- ``rewardlab rollout`` (:mod:`rewardlab.video.cli`) — the same animation for a saved or a user
+  policy.
 
 Needs the ``video`` extra (Pillow), imported only when a frame is drawn.
 """

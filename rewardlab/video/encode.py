@@ -113,7 +113,7 @@ def _encode(frames: list[Any], fmt: str) -> bytes:
             duration=durations,
             loop=0,
             quality=60,
-            method=4,
+            method=2,
         )
     else:
         from PIL import Image

@@ -73,6 +73,13 @@ def text_image(text: str) -> Any:
         True
     """
     pillow()
+    return _text_image(text).copy()
+
+
+@lru_cache(maxsize=1024)
+def _text_image(text: str) -> Any:
+    """:func:`text_image`, cached (a text env has few distinct screens; callers must not draw on
+    the image)."""
     from PIL import Image, ImageDraw
 
     rows: list[list[tuple[str, bool]]] = []
@@ -108,7 +115,8 @@ def text_image(text: str) -> Any:
 
 
 def _fmt(x: float) -> str:
-    return f"{x:+.4g}"
+    """Signed, 4 significant digits; float noise below 1e-12 in magnitude shows as 0."""
+    return f"{0.0 if abs(x) < 1e-12 else x:+.4g}"
 
 
 def compose_frame(rollout: Rollout, index: int, title: str = "", scale: float = 1.0) -> Any:
@@ -120,7 +128,7 @@ def compose_frame(rollout: Rollout, index: int, title: str = "", scale: float = 
     from PIL import Image, ImageDraw
 
     raw = rollout.frames[index]
-    env_img = text_image(raw) if isinstance(raw, str) else Image.fromarray(np.asarray(raw))
+    env_img = _text_image(raw) if isinstance(raw, str) else Image.fromarray(np.asarray(raw))
     if scale < 1.0:
         w, h = env_img.size
         env_img = env_img.resize(
@@ -168,7 +176,7 @@ def compose_frame(rollout: Rollout, index: int, title: str = "", scale: float = 
         mid = bar_x + bar_w // 2
         draw.line([mid, y + 1, mid, y + _LINE - 2], fill=_MUTED)
         if t and big > 0:
-            end = mid + int(round(v / big * (bar_w // 2)))
+            end = mid + round(v / big * (bar_w // 2))
             draw.rectangle(
                 [min(mid, end), y + 3, max(mid, end), y + _LINE - 4],
                 fill=_POS if v >= 0 else _NEG,

@@ -197,7 +197,7 @@ def action_replay(actions: Sequence[Any], space: gym.Space[Any]) -> ActionReplay
 
 def _to_space(a: Any, space: gym.Space[Any]) -> Any:
     if isinstance(space, gym.spaces.Discrete):
-        return int(round(float(np.asarray(a).reshape(-1)[0])))
+        return round(float(np.asarray(a).reshape(-1)[0]))
     shape = getattr(space, "shape", None)
     dtype = getattr(space, "dtype", None)
     arr = np.asarray(a, dtype=dtype if dtype is not None else np.float64)
@@ -333,8 +333,13 @@ def _frame(env: gym.Env, mode: str, max_side: int) -> Any:
     h, w = arr.shape[:2]
     scale = max_side / max(h, w)
     if scale < 1.0:
+        from rewardlab.video.frames import pillow
+
+        pillow()
         from PIL import Image
 
         size = (max(1, round(w * scale)), max(1, round(h * scale)))
-        arr = np.asarray(Image.fromarray(arr).resize(size, Image.Resampling.BILINEAR))
+        arr = np.asarray(
+            Image.fromarray(arr).resize(size, Image.Resampling.BILINEAR, reducing_gap=2.0)
+        )
     return arr
