@@ -22,6 +22,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "rewardlab.diagnose.cli",
     "rewardlab.irl.cli",
     "rewardlab.study.cli",
+    "rewardlab.video.cli",
 )
 
 

@@ -10,7 +10,14 @@ from typing import Any
 from rewardlab.errors import ConfigError, EnvInterfaceError
 from rewardlab.files import load_npy
 
-__all__ = ["key_value_pairs", "load_tabular_mdp", "parse_value", "resolve_cli_ref"]
+__all__ = [
+    "json_object_arg",
+    "key_value_pairs",
+    "load_reward_arg",
+    "load_tabular_mdp",
+    "parse_value",
+    "resolve_cli_ref",
+]
 
 
 def parse_value(text: str) -> Any:
@@ -40,6 +47,47 @@ def key_value_pairs(items: list[str] | None, flag: str, prog: str) -> dict[str, 
         key, value = item.split("=", 1)
         out[key.strip()] = parse_value(value.strip())
     return out
+
+
+def json_object_arg(text: str | None, flag: str) -> dict[str, Any]:
+    """A JSON-object argument such as ``--env-kwargs '{"map_name": "8x8"}'`` (``{}`` if absent).
+
+    Example:
+        >>> json_object_arg('{"map_name": "8x8"}', "--env-kwargs")
+        {'map_name': '8x8'}
+    """
+    if text is None:
+        return {}
+    example = """Example: --env-kwargs '{"map_name": "8x8"}'"""
+    try:
+        value = json.loads(text)
+    except ValueError as exc:
+        raise ConfigError(f"{flag} must be a JSON object, got {text!r} ({exc}). {example}") from exc
+    if not isinstance(value, dict):
+        raise ConfigError(f"{flag} must be a JSON object, got {text!r}. {example}")
+    return value
+
+
+def load_reward_arg(spec: str, flag: str = "--reward") -> Any:
+    """A reward argument: a ``.toml``/``.yaml`` reward file (:func:`rewardlab.load_reward`), or
+    ``module:attr`` (imported from the current directory first) naming an ``rl.Reward`` or a
+    mapping of term names to terms."""
+    from collections.abc import Mapping
+
+    from rewardlab.config import load_reward, resolve_ref
+    from rewardlab.reward import Reward
+
+    if Path(spec).is_file() or ":" not in spec or spec.lower().endswith((".toml", ".yaml", ".yml")):
+        return load_reward(spec)
+    obj = resolve_ref(spec, f"{flag}: ", base_dir=os.getcwd())
+    if isinstance(obj, Reward):
+        return obj
+    if isinstance(obj, Mapping):
+        return Reward(dict(obj))
+    raise ConfigError(
+        f"{flag} {spec!r} names a {type(obj).__name__}, not an rl.Reward. Point it at a Reward "
+        "(e.g. 'my_rewards:reward' with reward = rl.Reward({...})) or at a .toml/.yaml reward file."
+    )
 
 
 def resolve_cli_ref(spec: str, flag: str, prog: str) -> Any:

@@ -20,31 +20,12 @@ from __future__ import annotations
 import argparse
 import json
 import os
-from collections.abc import Mapping
-from pathlib import Path
 from typing import Any
 
+from rewardlab.cli_utils import json_object_arg, load_reward_arg
 from rewardlab.errors import ConfigError, EnvInterfaceError
 
 __all__ = ["register", "run"]
-
-
-def _env_kwargs(text: str | None) -> dict[str, Any]:
-    if text is None:
-        return {}
-    try:
-        value = json.loads(text)
-    except ValueError as exc:
-        raise ConfigError(
-            f"--env-kwargs must be a JSON object, got {text!r} ({exc}). "
-            """Example: --env-kwargs '{"map_name": "8x8"}'"""
-        ) from exc
-    if not isinstance(value, dict):
-        raise ConfigError(
-            f"--env-kwargs must be a JSON object, got {text!r}. "
-            """Example: --env-kwargs '{"map_name": "8x8"}'"""
-        )
-    return value
 
 
 def _make_env(env_id: str, kwargs: dict[str, Any]) -> Any:
@@ -61,24 +42,6 @@ def _make_env(env_id: str, kwargs: dict[str, Any]) -> Any:
         raise ConfigError(f"bad --env-kwargs {kwargs!r} for {env_id!r}: {exc}") from exc
 
 
-def _load_reward_arg(spec: str) -> Any:
-    """``--reward``: a reward file, or ``module:attr`` naming a Reward (or a mapping of terms)."""
-    from rewardlab.config import load_reward, resolve_ref
-    from rewardlab.reward import Reward
-
-    if Path(spec).is_file() or ":" not in spec or spec.lower().endswith((".toml", ".yaml", ".yml")):
-        return load_reward(spec)
-    obj = resolve_ref(spec, "--reward: ", base_dir=os.getcwd())
-    if isinstance(obj, Reward):
-        return obj
-    if isinstance(obj, Mapping):
-        return Reward(dict(obj))
-    raise ConfigError(
-        f"--reward {spec!r} names a {type(obj).__name__}, not an rl.Reward. Point it at a Reward "
-        "(e.g. 'my_rewards:reward' with reward = rl.Reward({...})) or at a .toml/.yaml reward file."
-    )
-
-
 def run(args: argparse.Namespace) -> int:
     """Execute ``rewardlab diagnose``; returns 0."""
     from rewardlab.config import resolve_ref
@@ -86,8 +49,8 @@ def run(args: argparse.Namespace) -> int:
     from rewardlab.reward import Reward
     from rewardlab.terms import EnvReward
 
-    kwargs = _env_kwargs(args.env_kwargs)
-    reward = _load_reward_arg(args.reward) if args.reward else Reward({"task": EnvReward()})
+    kwargs = json_object_arg(args.env_kwargs, "--env-kwargs")
+    reward = load_reward_arg(args.reward) if args.reward else Reward({"task": EnvReward()})
     task = None if args.task == "" else args.task
     if task is not None and task not in reward:
         raise ConfigError(

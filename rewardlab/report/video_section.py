@@ -11,6 +11,7 @@ from __future__ import annotations
 import base64
 import html
 import json
+import os
 from pathlib import Path
 from typing import Any
 
@@ -35,7 +36,7 @@ def _num(x: Any) -> str:
     return "–" if x is None else f"{float(x):.4g}"
 
 
-def video_section_body(out_dir: str | Path | None, enabled: bool = True) -> str:
+def video_section_body(out_dir: str | os.PathLike[str] | None, enabled: bool = True) -> str:
     """The section's HTML body for the study directory ``out_dir`` (see the module docstring)."""
     if not enabled:
         return '<p class="muted">Videos are turned off (--no-video).</p>'

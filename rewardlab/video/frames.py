@@ -105,12 +105,12 @@ def _text_image(text: str) -> Any:
     draw = ImageDraw.Draw(img)
     font = _font()
     for y, row in enumerate(rows):
-        for x, (c, hi) in enumerate(row):
+        for x, (char, hi) in enumerate(row):
             x0, y0 = 4 + x * cw, 4 + y * ch
             if hi:
                 draw.rectangle([x0, y0, x0 + cw - 1, y0 + ch - 1], fill=(240, 120, 120))
-            if c.strip():
-                draw.text((x0 + 1, y0), c, fill=_FG, font=font)
+            if char.strip():
+                draw.text((x0 + 1, y0), char, fill=_FG, font=font)
     return img
 
 
