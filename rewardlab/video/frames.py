@@ -175,8 +175,10 @@ def compose_frame(rollout: Rollout, index: int, title: str = "", scale: float = 
         big = max((abs(x) for x in values), default=0.0)
         mid = bar_x + bar_w // 2
         draw.line([mid, y + 1, mid, y + _LINE - 2], fill=_MUTED)
-        if t and big > 0:
+        if t and big > 0 and v != 0:
             end = mid + round(v / big * (bar_w // 2))
+            if end == mid:  # a tiny non-zero value still shows, one pixel wide
+                end = mid + (1 if v > 0 else -1)
             draw.rectangle(
                 [min(mid, end), y + 3, max(mid, end), y + _LINE - 4],
                 fill=_POS if v >= 0 else _NEG,
