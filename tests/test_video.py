@@ -177,7 +177,7 @@ def test_study_report_embeds_first_and_median_seed(tmp_path):
             key=lambda r: (r.final["train"].true_metric, r.seed),
         )
         videos = manifest["variants"][name]["videos"]
-        assert [v["role"] for v in videos][0] == "first seed" and videos[0]["seed"] == 0
+        assert videos[0]["role"] == "first seed" and videos[0]["seed"] == 0
         median = runs[1].seed
         assert {v["seed"] for v in videos} == {0, median}
         assert sum(v["bytes"] for v in videos) <= 1_000_000
