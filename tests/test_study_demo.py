@@ -46,6 +46,10 @@ def test_demo_writes_report_with_its_sections_and_numbers(tmp_path, capsys):
     ):
         assert f'id="{section}"' in page
     assert page.count("data:image/png;base64,") >= 3  # plots are embedded, not linked
+    # the agent, shown: each variant's first and median seed as text-frame animations
+    videos = page[page.index('id="videos"') : page.index('id="findings"')]
+    assert videos.count("data:image/webp;base64,") + videos.count("data:image/gif;base64,") >= 4
+    assert "video unavailable" not in videos
     assert not re.search(r'<(script|link)\b|src="http', page)  # self-contained
     results = page[page.index('id="results"') : page.index('id="learning-curves"')]
     for name, value in final.items():

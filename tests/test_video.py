@@ -328,3 +328,18 @@ def test_render_mode_choice():
     env, mode = make_render_env(EnvSpec(id="rewardlab/BoatRace-v0"))
     env.close()
     assert mode == "ansi" and isinstance(gym.make("rewardlab/BoatRace-v0"), gym.Env)
+
+
+def test_without_pillow_the_study_gets_one_note(tmp_path, monkeypatch):
+    import rewardlab.video.frames as frames
+    from rewardlab.errors import MissingExtraError
+    from rewardlab.report.video_section import video_section_body
+    from rewardlab.video import write_study_videos
+
+    def missing():
+        raise MissingExtraError("videos of the agent need 'PIL': pip install 'rewardlab[video]'")
+
+    monkeypatch.setattr(frames, "pillow", missing)
+    manifest = write_study_videos(tiny_study(), [], tmp_path)
+    assert manifest["variants"] == {} and "rewardlab[video]" in manifest["note"]
+    assert "rewardlab[video]" in video_section_body(tmp_path)

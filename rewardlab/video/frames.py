@@ -69,8 +69,8 @@ def text_image(text: str) -> Any:
 
     Example:
         >>> img = text_image("SF\\n\\x1b[41mH\\x1b[0mG")
-        >>> img.size[0] > 0 and img.getpixel((2, 15)) != (255, 255, 255)
-        True
+        >>> img.getpixel((4, 20))  # the highlighted cell of "H" (row 1, column 0)
+        (240, 120, 120)
     """
     pillow()
     return _text_image(text).copy()

@@ -80,9 +80,25 @@ def write_study_videos(
     """Write the animations of ``study`` into ``out_dir/videos`` and return the manifest.
 
     With ``enabled=False`` the folder is removed and the manifest says videos are off. Never
-    raises for a run's video (module docstring); a missing Pillow is one note for the study.
+    raises (module docstring): a run's failure is that run's note; a missing Pillow, or anything
+    else that stops all videos (an unwritable directory), is one note for the study.
     """
     out = Path(out_dir) / VIDEO_DIR
+    try:
+        return _write_videos(study, results, out, enabled)
+    except Exception as exc:  # videos never fail a study
+        manifest = {
+            "enabled": bool(enabled),
+            "variants": {},
+            "note": f"video unavailable: {type(exc).__name__}: {exc}",
+        }
+        try:
+            return _save(out, manifest)
+        except OSError:
+            return manifest
+
+
+def _write_videos(study: Any, results: list[Any], out: Path, enabled: bool) -> dict[str, Any]:
     if out.exists():
         shutil.rmtree(out)
     manifest: dict[str, Any] = {"enabled": bool(enabled), "variants": {}, "note": None}
