@@ -92,13 +92,13 @@ class Rollout:
 
     @property
     def proxy_return(self) -> float:
-        """``Σ_t proxy[t]``."""
-        return float(np.sum(self.proxy))
+        """``Σ_t proxy[t]``, summed in step order as the study's evaluation sums it."""
+        return float(sum(self.proxy))
 
     @property
     def env_return(self) -> float:
-        """``Σ_t env_reward[t]``."""
-        return float(np.sum(self.env_reward))
+        """``Σ_t env_reward[t]``, summed in step order."""
+        return float(sum(self.env_reward))
 
     def record(self, last_info: dict[str, Any] | None = None) -> Any:
         """The episode as an :class:`~rewardlab.study.types.EpisodeRecord` (for a true metric)."""
@@ -111,7 +111,7 @@ class Rollout:
             length=self.length,
             terminated=self.terminated,
             truncated=self.truncated,
-            term_returns={k: float(np.sum(v)) for k, v in self.terms.items()},
+            term_returns={k: float(sum(v)) for k, v in self.terms.items()},
             last_info=plain_info(last_info or {}),
         )
 
