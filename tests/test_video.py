@@ -56,6 +56,10 @@ def test_recorded_values_are_the_pipelines_per_step_rewards():
     assert rollout.terms["task"] == [0, 0, 0, 0, 0, 1.0]
     assert rollout.env_reward == [0, 0, 0, 0, 0, 1.0]
     assert np.allclose(rollout.proxy, [0.2] * 5 + [1.0])
+    # the panel's weights: proxy_t = Σ_k w_k · term_k,t
+    assert rollout.weights == {"task": 1.0, "alive": 2.0}
+    weighted = [sum(w * rollout.terms[k][t] for k, w in rollout.weights.items()) for t in range(6)]
+    assert np.allclose(rollout.proxy, weighted)
     assert rollout.actions == [float(a) for a in PATH]
     assert rollout.note is None
     # the same numbers as the study's own evaluation of this episode (same seed, same actions)

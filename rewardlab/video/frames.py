@@ -7,8 +7,9 @@ step ``t`` the frame shows:
 * ``step t/T`` and the action;
 * ``proxy r_t`` (``info["reward_raw"]``), ``env r_t`` (``info["reward_env"]``, the true reward when
   the true metric is the env's return) and the returns so far;
-* each term's unweighted value at ``t`` with a bar (scaled by the largest ``|value|`` of that term
-  in the episode; right of the centre line is positive);
+* each term's unweighted value at ``t`` (and its weight, ``x2``, when it is not 1) with a bar
+  (scaled by the largest ``|value|`` of that term in the episode; right of the centre line is
+  positive);
 * a line plot of the running proxy return (blue) and env return (orange) over the whole episode
   up to ``t``.
 
@@ -171,7 +172,9 @@ def compose_frame(rollout: Rollout, index: int, title: str = "", scale: float = 
     for name in names:
         values = rollout.terms[name]
         v = values[t - 1] if t else 0.0
-        draw.text((x0, y), f"{name[:11]:<11} {_fmt(v) if t else '-'}", fill=_FG, font=font)
+        w = rollout.weights.get(name, 1.0)
+        label = f"{name[:11]} {_fmt(v) if t else '-'}" + (f" x{w:g}" if w != 1.0 else "")
+        draw.text((x0, y), label, fill=_FG, font=font)
         big = max((abs(x) for x in values), default=0.0)
         mid = bar_x + bar_w // 2
         draw.line([mid, y + 1, mid, y + _LINE - 2], fill=_MUTED)

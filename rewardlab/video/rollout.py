@@ -65,6 +65,7 @@ class Rollout:
         proxy: ``info["reward_raw"]`` of each step.
         env_reward: ``info["reward_env"]`` of each step.
         terms: ``{name: [unweighted value of each step]}``.
+        weights: ``{name: weight}`` of the reward (``proxy[t] = Σ_k weights[k]·terms[k][t]``).
         terminated: the last step terminated the episode.
         truncated: the last step truncated it (time limit).
         seed: the reset seed.
@@ -79,6 +80,7 @@ class Rollout:
     proxy: list[float] = field(default_factory=list)
     env_reward: list[float] = field(default_factory=list)
     terms: dict[str, list[float]] = field(default_factory=dict)
+    weights: dict[str, float] = field(default_factory=dict)
     terminated: bool = False
     truncated: bool = False
     seed: int | None = None
@@ -256,7 +258,7 @@ def record_episode(
     from rewardlab.study.trainers.evaluate import action_signal
 
     wrapped = rl.wrap(env, reward, learner_gamma=gamma, lint=False)
-    out = Rollout(mode=mode, seed=int(seed))
+    out = Rollout(mode=mode, seed=int(seed), weights=dict(getattr(reward, "weights", {}) or {}))
     obs, info = wrapped.reset(seed=int(seed))
     _keep(out, _frame(wrapped, mode, max_side), 0, max_frames)
     last = None
