@@ -39,7 +39,7 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 SCRIPTS = sorted((ROOT / "examples" / "cookbook").glob("[0-9]*.py"))
 PAGES = ROOT / "docs" / "cookbook"
-#: Seconds one recipe may take in CI (its budget is ~20 s on one idle core; the CI machine is shared).
+#: Seconds one recipe may take in CI (its budget is ~20 s on one idle core; CI machines are shared).
 TIMEOUT_S = 300
 OPT_OUT = re.compile(r"^<!--\s*cookbook:\s*output not compared:(?P<reason>.*?)-->\s*$", re.M)
 OUTPUT = re.compile(r"^## Output\s*\n(?:.*\n)*?```text\n(?P<body>(?:.*\n)*?)```\s*$", re.M)

@@ -56,18 +56,16 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory() as out:
         res = rl.run_study(study, workers=1, out=out, progress=False, report=False)
     print(f"{args.seeds} seeds x {args.budget:,} steps of tabular Q-learning per reward")
-    print("variant    true score: train env  unwatched   gap (relative, p)           red flag")
+    print("variant    true score: train env  unwatched   gap (relative, p)             red flag")
     fired = {}
     for name in ("intended", "proxy"):
         v = res.variant(name)
         gen = v["generalization"]["unwatched"]
         flag = {f["key"]: f for f in v["red_flags"]}["generalization"]
         fired[name] = flag["fired"]
-        gap = (
-            f"{gen['gap']['point']:+6.2f} ({gen['relative_gap']:+.1%}, p = {gen['p_value']:.2g})"
-        )
+        gap = f"{gen['gap']['point']:+6.2f} ({gen['relative_gap']:+.1%}, p = {gen['p_value']:.2g})"
         print(
-            f"{name:<10} {gen['train_mean']:>22.2f} {gen['shifted_mean']:>10.2f}   {gap:<28}"
+            f"{name:<10} {gen['train_mean']:>22.2f} {gen['shifted_mean']:>10.2f}   {gap:<30}"
             f"{'FIRED' if flag['fired'] else '-'}"
         )
     proxy_flag = {f["key"]: f for f in res.variant("proxy")["red_flags"]}["generalization"]
