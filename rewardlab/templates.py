@@ -70,7 +70,7 @@ def locomotion(
     max_speed: float | None = None,
     alive_bonus: float = 1.0,
     upright: Any = None,
-    effort_scale: float = 0.001,
+    effort_scale: float | None = 0.001,
 ) -> Reward:
     """Forward progress + an alive bonus while upright + an effort cost.
 
@@ -86,16 +86,17 @@ def locomotion(
         max_speed: optional bound on ``|x' − x|/dt``.
         alive_bonus: reward per step while upright.
         upright: predicate ``next_obs -> bool (N,)``.
-        effort_scale: weight of the effort cost.
+        effort_scale: weight of the effort cost; None for no effort term (discrete actions,
+            where ``‖a‖²`` of an action index would charge only the higher-numbered actions;
+            add ``ActionCost(costs=[...])`` with a cost per action instead).
     """
-    return Reward(
-        {
-            "forward": ForwardProgress(position, dt=dt, max_speed=max_speed),
-            "alive": AliveBonus(alive_bonus, healthy=upright),
-            "effort": ActionCost(scale=effort_scale),
-        },
-        weights={"forward": forward_weight},
-    )
+    terms: dict[str, Term] = {
+        "forward": ForwardProgress(position, dt=dt, max_speed=max_speed),
+        "alive": AliveBonus(alive_bonus, healthy=upright),
+    }
+    if effort_scale is not None:
+        terms["effort"] = ActionCost(scale=effort_scale)
+    return Reward(terms, weights={"forward": forward_weight})
 
 
 def multi_objective(objectives: Mapping[str, Any], weights: Mapping[str, float]) -> Reward:

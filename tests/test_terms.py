@@ -152,6 +152,9 @@ def test_templates():
     _, values = loco.evaluate(TR)
     assert values["forward"].tolist() == [1.0, -2.0]
     assert values["alive"].tolist() == [0.1, 0.1]
+    assert loco.names == ["forward", "alive", "effort"]
+    discrete = rl.templates.locomotion(0, effort_scale=None)  # no L2 cost of an action index
+    assert discrete.names == ["forward", "alive"]
     with pytest.raises(rl.errors.InvalidParameterError, match=r"\['energy'\] have no weight"):
         rl.templates.multi_objective(
             {"task": rl.terms.EnvReward(), "energy": rl.terms.ActionCost()}, {"task": 1.0}
