@@ -246,3 +246,19 @@ def test_seed_variance_by_hand() -> None:
     assert sv["cv"] == pytest.approx(2.0 * math.sqrt(1.0 / 3.0))
     assert stats.seed_variance([4.0]) == {"mean": 4.0, "std": None, "cv": None}
     assert stats.seed_variance([-1.0, 1.0])["cv"] is None
+
+
+def test_runs_test_splits_a_two_level_signal_whose_median_is_one_level() -> None:
+    # Bang-bang actions alternating -1/+1 after 4 steps of +1: 52 values +1, 48 values -1, so
+    # the median is +1. Dropping the ties at the median left one side empty (0 changes, p = 1)
+    # and hid a perfect period-2 oscillation; ties now go to the smaller side.
+    x = np.array([1.0] * 4 + [-1.0, 1.0] * 48)
+    changes, n, expected, p = stats.runs_test(x)
+    assert (changes, n) == (96, 100)
+    assert expected == pytest.approx(2.0 * 52 * 48 / 100)
+    assert p < 1e-15
+    assert stats.runs_test(-x)[:2] == (96, 100)  # median -1: the ties go above
+    assert stats.runs_test(np.ones(20))[3] == 1.0  # a constant has one side only
+    from rewardlab.detect import oscillation
+
+    assert oscillation(x).detected

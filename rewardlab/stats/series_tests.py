@@ -147,7 +147,12 @@ def theil_sen(x: FloatArray, confidence: float = 0.95) -> tuple[float, float, fl
 def runs_test(x: FloatArray) -> tuple[int, int, float, float]:
     """Wald–Wolfowitz runs test for too many sign changes of ``x - median(x)``.
 
-    Values equal to the median are dropped. With ``n1`` signs above and ``n2`` below, ``n = n1+n2``
+    Values equal to the median are assigned to the smaller of the two sides (above if fewer values
+    lie strictly above the median than strictly below, else below), so that a signal taking few
+    distinct values is still split in two: a bang-bang action alternating between −1 and +1 with
+    a few more +1s has the median +1, and dropping the ties would leave one side empty and hide a
+    perfect period-2 oscillation. For continuous data at most one value (n odd) ties.
+    With ``n1`` signs above and ``n2`` below, ``n = n1+n2``
     and ``R`` runs, under H0 (exchangeable, e.g. white noise) ``E R = 1 + 2 n1 n2 / n`` and
     ``Var R = 2 n1 n2 (2 n1 n2 - n) / (n^2 (n - 1))``; the one-sided p-value for *more* runs than
     chance is ``1 - Phi((R - 0.5 - E R) / sqrt(Var R))`` (continuity-corrected). Returns
@@ -158,9 +163,15 @@ def runs_test(x: FloatArray) -> tuple[int, int, float, float]:
         >>> changes, n, expected, p = runs_test(np.array([1.0, -1.0] * 20))
         >>> changes, n, p < 1e-6
         (39, 40, True)
+        >>> changes, n, expected, p = runs_test(np.array([1.0] * 4 + [-1.0, 1.0] * 48))
+        >>> changes, n, p < 1e-6   # median +1: the +1s are counted as the side above
+        (96, 100, True)
     """
     centred = x - np.median(x)
-    signs = np.sign(centred[centred != 0.0])
+    above, below = int((centred > 0.0).sum()), int((centred < 0.0).sum())
+    signs = np.where(
+        centred > 0.0, 1.0, np.where(centred < 0.0, -1.0, 1.0 if above < below else -1.0)
+    )
     n = int(signs.size)
     n1 = int((signs > 0).sum())
     n2 = n - n1
