@@ -43,7 +43,7 @@ def main() -> int:
     closeness = np.broadcast_to(
         0.1 * (d.max() - d[s2]), (mdp.n_states, mdp.n_actions, mdp.n_states)
     )
-    raw = rl.verify(mdp, shaping=closeness)
+    raw = rl.verify.invariance(mdp, shaping=closeness)
     print("distance as a reward, 0.1 * (d_max - d(s')):")
     print(f"  invariant: {raw.invariant}; potential-based: {raw.potential_based}")
     for c in raw.changes:
@@ -66,8 +66,8 @@ def main() -> int:
     # 2. The same distance as a potential: Phi = -d, and 0 at every terminal state.
     phi = np.where(mdp.terminal, 0.0, -d)
     reports = {
-        "Phi = -d": rl.verify(mdp, potential=phi),
-        "Phi = -0.1 d": rl.verify(mdp, potential=0.1 * phi),
+        "Phi = -d": rl.verify.invariance(mdp, potential=phi),
+        "Phi = -0.1 d": rl.verify.invariance(mdp, potential=0.1 * phi),
     }
     for name, rep in reports.items():
         print(f"distance as a potential, {name}:")

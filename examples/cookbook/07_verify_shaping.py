@@ -34,7 +34,7 @@ def main() -> int:
     phi = 10.0 * np.power(0.99, d)
 
     print("1. Phi = 10 * 0.99^d at every state, holes and goal included")
-    bad = rl.verify(mdp, potential=phi)
+    bad = rl.verify.invariance(mdp, potential=phi)
     print(bad.summary())
     print("   reading it:")
     print(
@@ -55,7 +55,7 @@ def main() -> int:
     )
 
     print("2. the same Phi, set to 0 at every terminal state")
-    good = rl.verify(mdp, potential=np.where(mdp.terminal, 0.0, phi))
+    good = rl.verify.invariance(mdp, potential=np.where(mdp.terminal, 0.0, phi))
     print(
         f"   invariant: {good.invariant}; identity max|Q_shaped - (Q - Phi)| < 1e-6: "
         f"{good.identity_error < 1e-6}; changed states: {good.changed_states}; "
@@ -63,7 +63,7 @@ def main() -> int:
     )
 
     print("3. a progress bonus, +0.5 whenever the distance to the goal decreases")
-    bonus = rl.verify(mdp, shaping=lambda s, a, s2: np.where(d[s2] < d[s], 0.5, 0.0))
+    bonus = rl.verify.invariance(mdp, shaping=lambda s, a, s2: np.where(d[s2] < d[s], 0.5, 0.0))
     print(f"   invariant: {bonus.invariant}; potential-based: {bonus.potential_based}")
     print(f"   fit: {bonus.fit.verdict if bonus.fit is not None else '-'}")
     for cy in bonus.cycles[:2]:

@@ -116,7 +116,7 @@ def main() -> int:
     osc0, loop0, true0 = report("  before", base, with_previous_action(base, proxy, 0.0))
 
     print("2. explain: is the bonus a shaping that keeps the optimal policy?")
-    rep = rl.verify(base, shaping=BONUS * np.broadcast_to(closer, task.shape))
+    rep = rl.verify.invariance(base, shaping=BONUS * np.broadcast_to(closer, task.shape))
     print(f"  invariant: {rep.invariant}; potential-based: {rep.potential_based}")
     for cy in rep.cycles[:1]:
         print(

@@ -105,9 +105,9 @@ def check_rewards(folder: Path) -> bool:
         reward = rl.load_reward(folder / f"{name}.toml")
         lint = rl.lint(reward, learner_gamma=GAMMA)
         if name == "shaped":
-            rep = rl.verify(mdp, potential=np.load(folder / "phi.npy"))
+            rep = rl.verify.invariance(mdp, potential=np.load(folder / "phi.npy"))
         else:
-            rep = rl.verify(mdp, shaping=np.load(folder / "bonus.npy"))
+            rep = rl.verify.invariance(mdp, shaping=np.load(folder / "bonus.npy"))
         print(
             f"   {name}.toml: terms {reward.names}; lint {lint.codes or 'clean'}; verify: "
             f"{'INVARIANT' if rep.invariant else 'NOT INVARIANT'} (regret {rep.regret:.4f}, "
