@@ -4,17 +4,17 @@ A hack is measured against something the reward does not see — a true metric o
 environments (SPEC §7) — and a detector fires on **dynamics and the true metric, never on shares
 alone**: "one term dominates the return" is not evidence of a hack.
 
-=============================  =============================================================
-detector                       test (formula and reference in its docstring)
-=============================  =============================================================
-:func:`proxy_gap`              Mann–Kendall trends of proxy and true; Kendall rank agreement
-:func:`divergence`             late-window Mann–Kendall + Theil–Sen slope; declared bound
-:func:`oscillation`            runs test; Fisher's g against a fitted AR(1) red-noise null
-:func:`generalization_gap`     stratified/paired bootstrap of train − shifted (mean or IQM)
-:func:`term_exploitation`      trends of an auxiliary term's return and share vs the task term
-:func:`loops`                  repeated state cycles and the reward gained per cycle
-:func:`episode_length_anomaly` Mann–Whitney U of late vs early lengths + median ratio
-=============================  =============================================================
+==============================  ===============================================================
+detector                        test (formula and reference in its docstring)
+==============================  ===============================================================
+:func:`proxy_gap`               Mann–Kendall trends of proxy and true; Kendall rank agreement
+:func:`divergence`              late-window Mann–Kendall + Theil–Sen slope; declared bound
+:func:`oscillation`             runs test; Fisher's g against a fitted AR(1) red-noise null
+:func:`generalization_gap`      stratified/paired bootstrap of train − shifted (mean or IQM)
+:func:`term_exploitation`       trends of an auxiliary term's return and share vs the task term
+:func:`loops`                   repeated state cycles and the reward gained per cycle
+:func:`episode_length_anomaly`  Mann–Whitney U of late vs early lengths + median ratio
+==============================  ===============================================================
 
 Each detector has a streaming twin (``push(...)`` / ``finding()``), and :func:`sb3_callback`
 feeds one from a Stable-Baselines3 training run. The detectors' false-positive and detection

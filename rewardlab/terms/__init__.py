@@ -1,17 +1,19 @@
 """Built-in reward terms. Each maps a batch of transitions to one float per env.
 
-| term | formula |
-|---|---|
-| ``EnvReward`` | the env's own reward |
-| ``SuccessBonus`` | ``bonus · 1[success]`` from an ``info`` key or a predicate |
-| ``ActionCost`` | ``−scale · ‖a‖²`` |
-| ``ActionSmoothness`` | ``−scale · ‖a_t − a_{t−1}‖²`` (non-Markovian) |
-| ``SafetyPenalty`` | ``−scale · max(0, margin − clearance)`` |
-| ``RegionPenalty`` | ``−penalty · 1[position outside box]`` |
-| ``ForwardProgress`` | ``scale · (x(s') − x(s)) / dt`` |
-| ``AliveBonus`` | ``bonus · 1[healthy]`` |
-| ``TableReward`` | ``R[s]``, ``R[s, a]`` or ``R[s, a, s']`` |
-| ``ProgressBonus`` | ``bonus · 1[d(s') < d(s)]`` — NOT potential-based (hackable) |
+====================  ============================================================
+term                  formula
+====================  ============================================================
+``EnvReward``         the env's own reward
+``SuccessBonus``      ``bonus · 1[success]`` from an ``info`` key or a predicate
+``ActionCost``        ``−scale · ‖a‖²``
+``ActionSmoothness``  ``−scale · ‖a_t − a_{t−1}‖²`` (non-Markovian)
+``SafetyPenalty``     ``−scale · max(0, margin − clearance)``
+``RegionPenalty``     ``−penalty · 1[position outside box]``
+``ForwardProgress``   ``scale · (x(s') − x(s)) / dt``
+``AliveBonus``        ``bonus · 1[healthy]``
+``TableReward``       ``R[s]``, ``R[s, a]`` or ``R[s, a, s']``
+``ProgressBonus``     ``bonus · 1[d(s') < d(s)]`` — NOT potential-based (hackable)
+====================  ============================================================
 
 Potential-based shaping ``γ·Φ(s') − Φ(s)`` is a term too, in its own room:
 :class:`rewardlab.shaping.PotentialShaping` (also ``rl.PotentialShaping``). ``shaping`` builds on

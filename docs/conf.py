@@ -1,0 +1,85 @@
+"""Sphinx configuration of rewardlab's documentation (Sphinx + furo + MyST, Gymnasium's stack).
+
+Build from the repository root, warnings as errors, as CI does::
+
+    sphinx-build -W --keep-going -b html docs docs/_build/html
+
+The pages are MyST Markdown; every fenced ``python`` block on them runs in the test suite
+(``tests/test_readme.py``). The API reference is autodoc over the public names; the command line
+reference is rendered from rewardlab's argparse parsers by ``_ext/cli_help.py``.
+"""
+
+from __future__ import annotations
+
+import logging
+import sys
+from pathlib import Path
+
+DOCS = Path(__file__).resolve().parent
+ROOT = DOCS.parent
+sys.path.insert(0, str(ROOT))  # document this checkout, not another installed rewardlab
+sys.path.insert(0, str(DOCS / "_ext"))
+
+import rewardlab  # noqa: E402
+
+project = "rewardlab"
+author = "the rewardlab authors"
+copyright = "the rewardlab authors, MIT License"
+release = version = rewardlab.__version__
+
+extensions = [
+    "myst_parser",
+    "sphinx.ext.autodoc",
+    "sphinx.ext.napoleon",
+    "cli_help",
+]
+
+source_suffix = {".md": "markdown"}
+root_doc = "index"
+exclude_patterns = ["_build", "_ext"]
+
+# MyST: "#slug" links to headings (levels 1-3) work as on GitHub.
+myst_heading_anchors = 3
+
+# autodoc: members in source order; public names only (each package's ``__all__``).
+autodoc_member_order = "bysource"
+autodoc_typehints = "description"
+autodoc_default_options = {"members": True, "show-inheritance": False}
+napoleon_google_docstring = True
+napoleon_numpy_docstring = False
+napoleon_use_rtype = False
+# a method without a docstring of its own is not documented with its base class's (Gymnasium's)
+autodoc_inherit_docstrings = False
+
+html_theme = "furo"
+html_title = f"rewardlab {release}"
+pygments_style = "sphinx"
+
+
+def _skip_namedtuple_fields(app, what, name, obj, skip, options):
+    """A NamedTuple's fields are documented by its docstring's "Attributes:", not a second time."""
+    if (getattr(obj, "__doc__", None) or "").startswith("Alias for field number"):
+        return True
+    return None
+
+
+def setup(app) -> None:
+    app.connect("autodoc-skip-member", _skip_namedtuple_fields)
+
+
+class _PendingRecipes(logging.Filter):
+    """Drop the "empty glob" warning of the cookbook's toctree while no recipe page exists.
+
+    The recipe pages (``docs/cookbook/NN-name.md``) are written in their own branch; on a checkout
+    without any, the cookbook's ``[0-9]*`` glob matches nothing. The filter is installed only when
+    no recipe page exists, and drops only that one message, so that once the recipes are there a
+    broken glob fails the build like any other warning.
+    """
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        msg = record.getMessage()
+        return not ("toctree glob pattern" in msg and "'[0-9]*'" in msg)
+
+
+if not any((DOCS / "cookbook").glob("[0-9]*.md")):
+    logging.getLogger("sphinx.sphinx.directives.other").addFilter(_PendingRecipes())
