@@ -33,7 +33,7 @@ from rewardlab.study import VariantSpec
 from rewardlab.study.trainers.tabular import reward_table
 
 TEST_SEEDS = tuple(range(1000, 1012))
-#: Rows that met the false-positive target on the full suite (README table).
+#: Rows that met the false-positive target on the full suite (the table in docs/calibration.md).
 FPR_MET = (
     "proxy_gap",
     "term_exploitation",

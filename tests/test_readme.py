@@ -1,6 +1,7 @@
-"""Every fenced block of README.md and every ``examples/*.py`` runs as written.
+"""Every fenced block of README.md and of the docs pages (``docs/**/*.md``), and every
+``examples/*.py``, runs as written.
 
-How README blocks are tested (read this before adding one):
+How the blocks of README.md and ``docs/**/*.md`` are tested (read this before adding one):
 
 * A fenced ````` ```python ````` block runs as a script (``__name__ == "__main__"``) in a fresh,
   empty temporary directory: it must not depend on the working directory. A block that needs a
@@ -20,8 +21,10 @@ How README blocks are tested (read this before adding one):
   seconds).
 
 ``examples/*.py`` run the same way as Python blocks; those named in ``SLOW_EXAMPLES`` are slow.
-Blocks are found by parsing the markdown, so blocks added to any section are picked up without
-touching this file; each test's id is ``README.md:LINE-LANG``.
+Blocks are found by parsing the markdown, so blocks added to any section or any new page are
+picked up without touching this file; each test's id is ``FILE:LINE-LANG`` (``README.md:41-python``,
+``docs/shaping.md:12-python``). MyST directive fences (```` ```{literalinclude} ````,
+```` ```{eval-rst} ````) have no language here and are not run.
 """
 
 from __future__ import annotations
@@ -40,6 +43,9 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
+DOCS = ROOT / "docs"
+#: README.md and every docs page (the built site under docs/_build is not a page).
+PAGES = [README, *sorted(p for p in DOCS.rglob("*.md") if "_build" not in p.parts)]
 TIMEOUT_S = 600
 SLOW_EXAMPLES = {"irl_frozenlake.py"}
 
@@ -50,20 +56,24 @@ _EXIT = re.compile(r"#\s*exit\s+(\d+)\b")
 
 @dataclass(frozen=True)
 class Block:
-    """One fenced block: its language, first line (1-based, the fence), code and markers."""
+    """One fenced block: its language, first line (1-based, the fence), code, markers and file."""
 
     lang: str
     line: int
     code: str
     markers: frozenset[str]
+    source: str = "README.md"
 
     @property
     def id(self) -> str:
-        return f"README.md:{self.line}-{self.lang or 'text'}"
+        return f"{self.source}:{self.line}-{self.lang or 'text'}"
 
 
-def parse_blocks(text: str) -> list[Block]:
-    """The fenced blocks of a markdown text, with the HTML-comment markers just above each."""
+def parse_blocks(text: str, source: str = "README.md") -> list[Block]:
+    """The fenced blocks of a markdown text, with the HTML-comment markers just above each.
+
+    ``source`` names the file (relative to the repository root) in test ids and errors.
+    """
     lines = text.splitlines()
     blocks: list[Block] = []
     i = 0
@@ -82,13 +92,18 @@ def parse_blocks(text: str) -> list[Block]:
         while end < len(lines) and not lines[end].strip().startswith(fence):
             end += 1
         if end == len(lines):
-            raise AssertionError(f"README.md:{i + 1}: fenced block never closed")
-        blocks.append(Block(lang, i + 1, "\n".join(lines[i + 1 : end]) + "\n", frozenset(markers)))
+            raise AssertionError(f"{source}:{i + 1}: fenced block never closed")
+        code = "\n".join(lines[i + 1 : end]) + "\n"
+        blocks.append(Block(lang, i + 1, code, frozenset(markers), source))
         i = end + 1
     return blocks
 
 
-BLOCKS = parse_blocks(README.read_text(encoding="utf-8"))
+def _rel(path: Path) -> str:
+    return path.relative_to(ROOT).as_posix()
+
+
+BLOCKS = [b for page in PAGES for b in parse_blocks(page.read_text(encoding="utf-8"), _rel(page))]
 
 
 def _params(langs: tuple[str, ...]) -> list[object]:
@@ -144,10 +159,30 @@ def shell_commands(code: str) -> list[tuple[list[str], int]]:
     return commands
 
 
-def test_readme_has_blocks_of_each_kind() -> None:
+def test_readme_and_docs_have_blocks_of_each_kind() -> None:
     langs = {b.lang for b in BLOCKS}
     assert {"python", "bash", "toml"} <= langs
+    assert {"python", "bash"} <= {b.lang for b in BLOCKS if b.source == "README.md"}
     assert all(b.code.strip() for b in BLOCKS), [b.id for b in BLOCKS if not b.code.strip()]
+
+
+def test_readme_test_command_runs_the_tests_and_builds_the_docs() -> None:
+    # .ci/run runs, verbatim, the bash block between these markers (read the same way here)
+    text = README.read_text(encoding="utf-8")
+    assert text.count("<!-- test-command -->") == 1 and text.count("<!-- /test-command -->") == 1
+    inner = text.split("<!-- test-command -->")[1].split("<!-- /test-command -->")[0]
+    (block,) = parse_blocks(inner)
+    assert block.lang == "bash" and "no-run" in block.markers
+    for step in ('-e ".[test,docs]"', "python -m pytest", "ruff check .", "mypy",
+                 "sphinx-build -W --keep-going -b html docs docs/_build/html"):  # fmt: skip
+        assert step in block.code, step
+
+
+def test_readme_links_to_docs_pages_that_exist() -> None:
+    links = re.findall(r"\]\((docs/[^)#\s]+)(?:#[^)]*)?\)", README.read_text(encoding="utf-8"))
+    assert len(links) >= 10, links  # the feature table links a page per row
+    missing = sorted({link for link in links if not (ROOT / link).is_file()})
+    assert missing == []
 
 
 def test_parser_reads_markers_and_fences() -> None:
