@@ -11,6 +11,7 @@ reference is rendered from rewardlab's argparse parsers by ``_ext/cli_help.py``.
 
 from __future__ import annotations
 
+import importlib.util
 import logging
 import sys
 from pathlib import Path
@@ -45,6 +46,10 @@ myst_heading_anchors = 3
 autodoc_member_order = "bysource"
 autodoc_typehints = "description"
 autodoc_default_options = {"members": True, "show-inheritance": False}
+# rewardlab.sb3 imports Stable-Baselines3 at import time; without the sb3 extra (a docs-only
+# install) autodoc reads it against a mock, so that the docs build with the `docs` extra alone.
+_HAS_SB3 = importlib.util.find_spec("stable_baselines3") is not None
+autodoc_mock_imports = [] if _HAS_SB3 else ["stable_baselines3"]
 napoleon_google_docstring = True
 napoleon_numpy_docstring = False
 napoleon_use_rtype = False

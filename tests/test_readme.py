@@ -24,7 +24,8 @@ How the blocks of README.md and ``docs/**/*.md`` are tested (read this before ad
 Blocks are found by parsing the markdown, so blocks added to any section or any new page are
 picked up without touching this file; each test's id is ``FILE:LINE-LANG`` (``README.md:41-python``,
 ``docs/shaping.md:12-python``). MyST directive fences (```` ```{literalinclude} ````,
-```` ```{eval-rst} ````) have no language here and are not run.
+```` ```{eval-rst} ````) are read with the directive as their language and are not run; their
+body may be empty (```` ```{rewardlab-cli} ````).
 """
 
 from __future__ import annotations
@@ -49,7 +50,7 @@ PAGES = [README, *sorted(p for p in DOCS.rglob("*.md") if "_build" not in p.part
 TIMEOUT_S = 600
 SLOW_EXAMPLES = {"irl_frozenlake.py"}
 
-_FENCE = re.compile(r"^(`{3,}|~{3,})\s*([\w+-]*)")
+_FENCE = re.compile(r"^(`{3,}|~{3,})\s*(\{[\w:-]+\}|[\w+-]*)")
 _MARKER = re.compile(r"^<!--\s*([\w-]+)(?::\s*(.*?))?\s*-->$")
 _EXIT = re.compile(r"#\s*exit\s+(\d+)\b")
 
@@ -163,7 +164,8 @@ def test_readme_and_docs_have_blocks_of_each_kind() -> None:
     langs = {b.lang for b in BLOCKS}
     assert {"python", "bash", "toml"} <= langs
     assert {"python", "bash"} <= {b.lang for b in BLOCKS if b.source == "README.md"}
-    assert all(b.code.strip() for b in BLOCKS), [b.id for b in BLOCKS if not b.code.strip()]
+    empty = [b.id for b in BLOCKS if not b.code.strip() and not b.lang.startswith("{")]
+    assert empty == []
 
 
 def test_readme_test_command_runs_the_tests_and_builds_the_docs() -> None:
@@ -192,6 +194,8 @@ def test_parser_reads_markers_and_fences() -> None:
         "python", 4, "print(1)\n", frozenset({"slow", "no-run"})
     )  # fmt: skip
     assert (b.lang, b.line, b.code, b.markers) == ("bash", 8, "ls\n", frozenset())
+    (c,) = parse_blocks("```{toctree}\n:glob:\n```\n", "docs/index.md")
+    assert (c.lang, c.code, c.id) == ("{toctree}", ":glob:\n", "docs/index.md:1-{toctree}")
     assert shell_commands("rewardlab verify A \\\n  --json  # exit 1\n\n") == [
         ([sys.executable, "-m", "rewardlab", "verify", "A", "--json"], 1)
     ]
