@@ -42,10 +42,10 @@ exclude_patterns = ["_build", "_ext"]
 # MyST: "#slug" links to headings (levels 1-3) work as on GitHub.
 myst_heading_anchors = 3
 
-# autodoc: members in source order; public names only (each package's ``__all__``).
+# autodoc: members in source order; a package's members are its ``__all__`` (``:members:`` on
+# each automodule of docs/api/).
 autodoc_member_order = "bysource"
 autodoc_typehints = "description"
-autodoc_default_options = {"members": True, "show-inheritance": False}
 # rewardlab.sb3 imports Stable-Baselines3 at import time; without the sb3 extra (a docs-only
 # install) autodoc reads it against a mock, so that the docs build with the `docs` extra alone.
 _HAS_SB3 = importlib.util.find_spec("stable_baselines3") is not None
