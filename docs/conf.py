@@ -12,7 +12,6 @@ reference is rendered from rewardlab's argparse parsers by ``_ext/cli_help.py``.
 from __future__ import annotations
 
 import importlib.util
-import logging
 import sys
 from pathlib import Path
 
@@ -70,21 +69,3 @@ def _skip_namedtuple_fields(app, what, name, obj, skip, options):
 
 def setup(app) -> None:
     app.connect("autodoc-skip-member", _skip_namedtuple_fields)
-
-
-class _PendingRecipes(logging.Filter):
-    """Drop the "empty glob" warning of the cookbook's toctree while no recipe page exists.
-
-    The recipe pages (``docs/cookbook/NN-name.md``) are written in their own branch; on a checkout
-    without any, the cookbook's ``[0-9]*`` glob matches nothing. The filter is installed only when
-    no recipe page exists, and drops only that one message, so that once the recipes are there a
-    broken glob fails the build like any other warning.
-    """
-
-    def filter(self, record: logging.LogRecord) -> bool:
-        msg = record.getMessage()
-        return not ("toctree glob pattern" in msg and "'[0-9]*'" in msg)
-
-
-if not any((DOCS / "cookbook").glob("[0-9]*.md")):
-    logging.getLogger("sphinx.sphinx.directives.other").addFilter(_PendingRecipes())
