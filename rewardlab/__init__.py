@@ -24,6 +24,7 @@ __version__ = "0.1.0"
 if TYPE_CHECKING:
     # The public names, one import each; they load on first use (rewardlab.lazy reads this block).
     from rewardlab import (
+        bottleneck,
         detect,
         envs,
         epic,
@@ -74,6 +75,7 @@ __all__ = [
     "TimePotential",
     "Transition",
     "__version__",
+    "bottleneck",
     "detect",
     "diagnose",
     "envs",
