@@ -10,6 +10,11 @@ suite                  what happens                                      right v
                        learner has not found the goal yet
 ``"frozenlake_ample"`` slippery FrozenLake 4×4, ``10⁵`` steps: the       ``neither``
                        learner matches the optimal policy
+``"frozenlake_same"``  the same learner twice: FrozenLake 4×4, ``10⁵``     ``neither``
+                       steps, against an independent Q-learning
+                       reference (other streams, unpaired) — the honest
+                       null, where any confident "reward" or
+                       "algorithm" is a false alarm
 =====================  ================================================  =============
 
 Every run is tabular Q-learning (:class:`rewardlab.study.trainers.tabular_engine.QLearningBatch`,
@@ -51,6 +56,7 @@ SUITES: dict[str, Suite] = {
         Suite("boat_race", "reward", 20_000, "boat race, Q-learning on the proxy"),
         Suite("frozenlake_tiny", "algorithm", 2_000, "slippery FrozenLake 8x8, tiny budget"),
         Suite("frozenlake_ample", "neither", 100_000, "slippery FrozenLake 4x4, ample budget"),
+        Suite("frozenlake_same", "neither", 100_000, "FrozenLake 4x4, learner vs its own twin"),
     )
 }
 
@@ -143,5 +149,9 @@ def run_suite(
         )
     mdp, limit = _frozenlake("8x8" if name == "frozenlake_tiny" else "4x4")
     learner = q_learning_policies(mdp, limit, seeds, steps)
+    if name == "frozenlake_same":
+        twin = q_learning_policies(mdp, limit, seeds, steps, stream=1)
+        lv, tv = policy_values(mdp, learner, horizon=limit), policy_values(mdp, twin, horizon=limit)
+        return bottleneck(lv, lv, tv, tv, rng=rng, **options)
     reward = mdp.expected_reward
     return tabular(mdp, reward, reward, learner, horizon=limit, rng=rng, **options)

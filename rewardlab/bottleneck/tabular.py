@@ -33,6 +33,9 @@ from rewardlab.verify.hackability import hackability
 __all__ = ["policy_values", "tabular"]
 
 FloatArray = npt.NDArray[np.float64]
+#: Finite-horizon values of deterministic policies are computed densely, all policies at once,
+#: up to this many entries of the ``(n, S, S)`` chain matrices (else one sparse chain at a time).
+_DENSE_BATCH = 4_000_000
 
 
 def policy_values(
@@ -79,6 +82,23 @@ def policy_values(
             f"{horizon!r}."
         )
     live = ~mdp.terminal
+    n_s, n_a = mdp.n_states, mdp.n_actions
+    if horizon is not None and pis.ndim == 2 and pis.shape[0] * n_s * n_s <= _DENSE_BATCH:
+        bad = np.argwhere((pis < 0) | (pis >= n_a))
+        if bad.size:
+            n, s = (int(i) for i in bad[0])
+            raise InvalidParameterError(
+                f"bottleneck.tabular: policy {n}: action {int(pis[n, s])} at state {s} is not in "
+                f"[0, {n_a})."
+            )
+        rows = np.arange(n_s) * n_a + pis  # (n, S): the CSR row of (s, π_n(s))
+        p_all = mdp.transitions.toarray()  # (S·A, S)
+        p_pi = p_all[rows] * live[None, :, None]  # (n, S, S), no transition out of terminals
+        r_pi = mdp.expected_reward[np.arange(n_s), pis] * live  # (n, S)
+        vb = np.zeros(pis.shape)
+        for _ in range(horizon):
+            vb = r_pi + np.einsum("nst,nt->ns", p_pi, vb)
+        return np.asarray(vb @ mdp.initial, dtype=np.float64)
     out = np.empty(pis.shape[0])
     for n, pi in enumerate(pis):
         try:

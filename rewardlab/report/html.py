@@ -18,6 +18,7 @@ from typing import Any
 
 import rewardlab.report.formatting as fmt
 from rewardlab.jsonable import to_jsonable
+from rewardlab.report.bottleneck_section import bottleneck_html
 
 __all__ = ["REPORT_NAME", "SECTIONS", "SUMMARY_NAME", "render_html", "write_report"]
 
@@ -27,6 +28,7 @@ SUMMARY_NAME = "summary.json"
 SECTIONS: dict[str, str] = {
     "overview": "Overview",
     "results": "Results",
+    "bottleneck": "Reward or algorithm?",
     "learning-curves": "Learning curves",
     "final-performance": "Final performance",
     "probability-of-improvement": "Probability of improvement",
@@ -435,6 +437,7 @@ def render_html(summary: Mapping[str, Any]) -> str:
     body = [
         _section("overview", _overview(summary)),
         _section("results", _results(summary)),
+        _section("bottleneck", bottleneck_html(summary)),
         _section("learning-curves", curves),
         _section(
             "final-performance",

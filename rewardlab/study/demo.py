@@ -17,7 +17,9 @@ hole looks like a reward of ``+d`` to a learner that starts from ``Q = 0``, and 
 Q-learning with a 300k-step budget learns to jump into holes (0 % success, measured).
 ``γ^d`` is the value of walking straight to the goal: positive, so holes cost ``−γ^d``.
 
-Each variant also gets the exact ``verify`` verdict against the baseline. The true metric is the
+Each variant also gets the exact ``verify`` verdict against the baseline, and the
+"Reward or algorithm?" verdict (:func:`rewardlab.bottleneck`) against the ``sparse`` runs,
+which are trained on the true reward itself (the ``[reference]`` table). The true metric is the
 unshaped env return, which for FrozenLake is the success indicator. (No env variants: a tabular
 policy is a table over this map's states, so another map measures nothing about the reward.)
 """
@@ -81,4 +83,5 @@ def demo_study(seeds: int = 16, budget: int = 300_000) -> Study:
         evaluation={"every": budget // 10, "episodes": 100},
         true_metric={"kind": "env_reward", "rate": True},  # FrozenLake: 1 at the goal only
         gamma=0.99,
+        reference={"variant": "sparse"},  # trained on the true reward: "reward or algorithm?"
     )

@@ -186,6 +186,9 @@ def preflight_study(study: Any) -> None:
         env.close()
     for name, spec in study.env_variants.items():
         build_env(spec, f"{src}: env_variants.{name}").close()
+    from rewardlab.study.reference import check_reference
+
+    check_reference(study)  # the [reference] table: importable policy, loadable demonstrations
 
 
 def preflight_trainer(trainer: Any, tasks: list[Any], source: str) -> None:

@@ -223,6 +223,10 @@ def _run_study(
         if summary is not None:
             report_path: Path | None = out_dir / "report.html"
         else:
+            if getattr(study, "reference", None) is not None:  # rl.bottleneck's reference values
+                from rewardlab.study.reference import evaluate_reference
+
+                store.set_meta("reference", dumps(evaluate_reference(study, results)))
             summary = summary_from_store(store)
             report_path = None
             if report:
@@ -347,7 +351,7 @@ def summary_from_store(store: Store) -> dict[str, Any]:
         by_variant.setdefault(r.variant, []).append(r)
     verdicts = json.loads(store.meta("verify")) if store.has_meta("verify") else None
     diagnoses = json.loads(store.meta("diagnose")) if store.has_meta("diagnose") else None
-    return summarize(
+    summary = summarize(
         by_variant,
         spec["baseline"],
         spec=spec,
@@ -355,6 +359,11 @@ def summary_from_store(store: Store) -> dict[str, Any]:
         verify=verdicts,
         diagnose=diagnoses,
     )
+    if store.has_meta("reference"):  # "Reward or algorithm?" (rl.bottleneck per variant)
+        from rewardlab.study.reference import bottleneck_summary
+
+        summary["bottleneck"] = bottleneck_summary(by_variant, json.loads(store.meta("reference")))
+    return summary
 
 
 #: Episodes of the uniform-random rollout that :func:`diagnose_variants` gives each variant.

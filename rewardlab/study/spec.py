@@ -93,6 +93,7 @@ _TOP_KEYS = {
     "variants",
     "env_variants",
     "verify",
+    "reference",
 }
 
 
@@ -119,6 +120,9 @@ class Study:
         env_kwargs: keyword arguments when ``env`` is an id.
         verify: compute the exact invariance verdict of each variant against the baseline when
             the env is tabular.
+        reference: the ``[reference]`` table (``rl.bottleneck`` per variant): ``{"variant": …}``,
+            ``{"policy": "module:attr"}`` or ``{"demonstrations": "file.npz"}``, with ``paired``
+            and ``min_effect`` (:mod:`rewardlab.study.reference`).
         base_dir: directory for relative reward files, searched first for ``module:attr``
             references while the study is built and run (here and in workers, for those calls
             only: :func:`rewardlab.config.import_path`; ``sys.path`` is never left changed).
@@ -143,6 +147,7 @@ class Study:
         verify: bool = True,
         base_dir: str | Path | None = None,
         source: str = "Study",
+        reference: Any = None,
     ) -> None:
         self.source = source
         self.base_dir = None if base_dir is None else str(Path(base_dir).resolve())
@@ -198,6 +203,11 @@ class Study:
                 f"({type(verify).__name__}); write verify = false (no quotes) to skip it."
             )
         self.verify = verify
+        from rewardlab.study.reference import reference_from_dict
+
+        self.reference = reference_from_dict(
+            reference, source, [v.name for v in self.variants], self.base_dir
+        )
 
     # ------------------------------------------------------------------------------------------
     def tasks(self) -> list[RunTask]:
@@ -230,7 +240,7 @@ class Study:
 
     def to_dict(self) -> dict[str, Any]:
         """A canonical, JSON-serializable description (rewards given as objects by repr)."""
-        return {
+        out = {
             "name": self.name,
             "gamma": self.gamma,
             "env": self.env.to_dict(),
@@ -256,6 +266,9 @@ class Study:
             "env_variants": {k: e.to_dict() for k, e in self.env_variants.items()},
             "verify": self.verify,
         }
+        if self.reference is not None:  # absent otherwise: older stores keep their spec hash
+            out["reference"] = self.reference.to_dict()
+        return out
 
     def spec_hash(self) -> str:
         """SHA-256 of the study's content: a store refuses to resume a different study.
@@ -331,6 +344,7 @@ def study_from_dict(
         verify=data.get("verify", True),
         base_dir=base_dir,
         source=source,
+        reference=data.get("reference"),
     )
 
 
