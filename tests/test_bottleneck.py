@@ -238,3 +238,24 @@ def test_boat_race_learner_finds_the_hack_with_the_proxy_of_laps() -> None:
     assert r.true.reference == pytest.approx(100.0, abs=2.0)  # +1 true every step
     assert abs(r.proxy.point) < r.proxy.min_effect
     assert r.true.learner < 10.0  # back and forth: 0 true per 2 steps
+
+
+def test_cookbook_recipe_11_runs_and_gets_every_verdict() -> None:
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    script = root / "examples" / "cookbook" / "11_reward_or_algorithm.py"
+    out = subprocess.run(
+        [sys.executable, str(script), "--seeds", "4"],
+        cwd=root,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={"PYTHONPATH": str(root), "PATH": ""},
+    )
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert "all verdicts as expected" in out.stdout
+    for line in ("boat race, 20k steps: verdict reward", "verdict algorithm", "verdict neither"):
+        assert line in out.stdout

@@ -8,7 +8,10 @@ perfect optimizer of the proxy would get, which splits the learner's true regret
 
 ``J*_true − J_true(π_L) = [J*_true − J_true(π*_proxy)] + [J_true(π*_proxy) − J_true(π_L)]``
 
-the first part is the reward's (no amount of training removes it), the second the algorithm's.
+for any proxy-optimal ``π*_proxy``: the first part is the reward's (a perfect optimizer of the
+proxy may lose that much, and no amount of training removes it), the second the algorithm's. It
+can be negative: a learner stopped early may be truly better than the worst proxy-optimal policy
+(the boat race's learners often are, by a lap or two).
 """
 
 from __future__ import annotations

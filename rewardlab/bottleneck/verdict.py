@@ -272,7 +272,8 @@ def _gap(
             learner, reference, metric, rng=rng, n_boot=n_boot, paired=paired
         )
     lo, hi = np.quantile(reps, [(1 - confidence) / 2, (1 + confidence) / 2])
-    low, high = float(lo), float(hi)
+    tiny = 1e-12 * max(1.0, abs(lm), abs(rm))  # rounding noise of a zero gap reads as 0
+    point, low, high = (0.0 if abs(x) < tiny else float(x) for x in (point, lo, hi))
     if high < 0.0 and point < -delta:
         status = "lower"
     elif low >= -delta:

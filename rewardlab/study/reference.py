@@ -376,8 +376,8 @@ def evaluate_reference(study: Any, runs: Sequence[Any]) -> dict[str, Any] | None
                     true.append(point.true_metric)
                     seeds.append(seed)
                 entry = {"proxy": proxy, "true": true, "seeds": seeds}
-        except RewardlabError as exc:
-            entry = {"error": f"the reference could not be scored: {exc}"}
+        except Exception as exc:  # a user's policy may raise anything: a note, not a lost study
+            entry = {"error": f"the reference could not be scored: {type(exc).__name__}: {exc}"}
         out["variants"][v.name] = entry
     return out
 
