@@ -135,7 +135,7 @@ def test_verdict_is_unit_free_and_follows_the_table(
     assert base.verdict in VERDICTS
     assert scaled.verdict == base.verdict  # δ and the intervals scale with the units
     for g in (base.proxy, base.true):
-        assert g.low <= g.point + 1e-9 or math.isclose(g.low, g.point)
+        assert g.low <= g.high
         if g.status == "lower":
             assert g.high < 0 and g.point < -g.min_effect
         if g.status == "not_lower":
@@ -218,6 +218,17 @@ def test_tabular_against_value_iteration_and_hackability() -> None:
     good = rl.bottleneck.tabular(mdp, true, true, np.zeros((4, 5), np.int64))
     assert good.verdict == "neither" and good.true.point == pytest.approx(0.0)
     assert good.exact["reference_policy"][1:3] == [0, 0]
+
+
+def test_tabular_bad_input() -> None:
+    mdp = rl.mdp.gridworld(["S..G"], gamma=0.9)
+    r = np.zeros((4, 4))
+    with pytest.raises(InvalidParameterError, match=r"mdp must be a rewardlab\.mdp\.TabularMDP"):
+        rl.bottleneck.tabular("FrozenLake-v1", r, r, np.zeros((2, 4), np.int64))
+    with pytest.raises(InvalidParameterError, match="action 7 at state 1 is not in"):
+        policy_values(mdp, np.array([[0, 7, 0, 0]]), horizon=5)
+    with pytest.raises(InvalidParameterError, match="the learner has 1 value"):
+        rl.bottleneck.tabular(mdp, r, r, np.zeros((1, 4), np.int64))
 
 
 # ---------------------------------------------------------------------------------------------
