@@ -120,6 +120,9 @@ def test_variant_reference_end_to_end(tmp_path) -> None:
     page = (tmp_path / "out" / "report.html").read_text()
     section = page[page.index('id="bottleneck"') : page.index('id="learning-curves"')]
     assert "Reward or algorithm?" in section and "<strong>reward</strong>" in section
+    from rewardlab.report.terminal import terminal_table
+
+    assert "reward or algorithm? alive: reward" in terminal_table(res.summary, use_rich=False)
 
 
 def test_policy_and_demonstration_references(tmp_path) -> None:

@@ -73,6 +73,12 @@ def _footer(summary: Mapping[str, Any]) -> list[str]:
     ]
     lines.append("red flags: " + ("none" if not fired else f"{len(fired)} fired"))
     lines += [f"  - {x}" for x in fired]
+    verdicts = (summary.get("bottleneck") or {}).get("variants", {})
+    if verdicts:  # rl.bottleneck against the study's [reference]
+        lines.append(
+            "reward or algorithm? "
+            + "; ".join(f"{k}: {v.get('verdict', 'no verdict')}" for k, v in verdicts.items())
+        )
     failed = summary.get("failed_runs", [])
     if failed:
         lines.append(
