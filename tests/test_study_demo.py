@@ -32,10 +32,15 @@ def test_demo_writes_report_with_its_sections_and_numbers(tmp_path, capsys):
     final = {k: v["final"]["iqm"]["point"] for k, v in variants.items()}
     assert final["progress_bonus"] < 0.1 and final["shaped_clipped"] < 0.1
     assert final["shaped"] > 0.4 and final["sparse"] > 0.4
+    # reward or algorithm? against the sparse runs (trained on the true reward itself)
+    verdicts = {k: v["verdict"] for k, v in summary["bottleneck"]["variants"].items()}
+    assert verdicts["progress_bonus"] == "reward" and verdicts["shaped_clipped"] == "reward"
+    assert verdicts["shaped"] in ("neither", "inconclusive")
     page = (out / "report.html").read_text()
     for section in (
         "overview",
         "results",
+        "bottleneck",
         "learning-curves",
         "final-performance",
         "probability-of-improvement",
