@@ -22,6 +22,12 @@ without the normalizer ``log Z`` is linear in ``r`` and unbounded below — not 
   :class:`FeatureReward`), :meth:`IRLResult.save` / :func:`load_reward_term`,
   :meth:`IRLResult.save_table` (``.npy`` for a TOML ``table_reward``).
 - CLI: ``rewardlab irl --env FrozenLake-v1 --demos demos.npz --out DIR``.
+- Continuous tasks: adversarial IRL, :func:`airl` (Fu, Luo & Levine 2018; a state reward ``g``
+  and a potential ``h``, the policy by the batched PPO engine) on :class:`TransitionDemos`
+  (``.npz`` or Minari), :func:`evaluate_airl` (true returns of AIRL's policy and of a policy
+  retrained from scratch on ``g``, normalized; sampled EPIC), :class:`AIRLReward` (``g`` as a
+  term, ``h`` as ``rl.PotentialShaping``; :func:`load_airl_reward`). CLI:
+  ``rewardlab irl --algo airl --env Pendulum-v1 --demos demos.npz --out DIR``.
 
 Example:
     >>> import numpy as np
@@ -42,6 +48,11 @@ from typing import TYPE_CHECKING
 from rewardlab.lazy import lazy_exports
 
 if TYPE_CHECKING:
+    from rewardlab.irl.adversarial import AIRLConfig, AIRLResult, airl
+    from rewardlab.irl.airl_eval import AIRLEvaluation, evaluate_airl
+    from rewardlab.irl.airl_nets import AIRLReward, load_airl_reward
+    from rewardlab.irl.demos_continuous import TransitionDemos
+    from rewardlab.irl.scripted_experts import record_demos
     from rewardlab.irl.demos import Demonstrations, ExpertOccupancy, rollouts
     from rewardlab.irl.evaluate import Evaluation, estimated_expert_policy, evaluate
     from rewardlab.irl.forward import (
@@ -67,19 +78,28 @@ __getattr__, __dir__ = lazy_exports(
 )
 
 __all__ = [
+    "AIRLConfig",
+    "AIRLEvaluation",
+    "AIRLResult",
+    "AIRLReward",
     "Demonstrations",
     "Evaluation",
     "ExpertOccupancy",
     "FeatureReward",
     "IRLResult",
     "TrainingHistory",
+    "TransitionDemos",
+    "airl",
     "Visitation",
     "estimated_expert_policy",
     "evaluate",
+    "evaluate_airl",
     "feature_expectations",
+    "load_airl_reward",
     "load_reward_term",
     "maxent",
     "onehot_features",
+    "record_demos",
     "rollouts",
     "save_reward_term",
     "soft_value_iteration",
