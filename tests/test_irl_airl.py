@@ -177,7 +177,8 @@ def _write(tmp_path, **arrays):
         (
             {"observations": np.array([[0.0, 1.0], [np.nan, 0.0], [1.0, 1.0]]),
              "actions": np.zeros((2, 1)), "lengths": np.array([2])},
-            r"d\.npz\['observations'\]: holds 1 non-finite value\(s\), the first nan at index \(1, 0\)",
+            r"d\.npz\['observations'\]: holds 1 non-finite value\(s\), the first nan at "
+            r"index \(1, 0\)",
         ),
         (
             {"observations": np.zeros((3, 2)), "actions": np.zeros((2, 1)),
@@ -291,3 +292,40 @@ def test_airl_refuses_unknown_options_and_mismatched_demos() -> None:
         rl.irl.airl("Pendulum-v1", demos, steps=10)
     with pytest.raises(InvalidParameterError, match=r"x\.npz: key 'observations' has 2 values"):
         rl.irl.airl("Pendulum-v1", demos, total_steps=128, ppo=TINY)
+
+
+# -- the CLI -------------------------------------------------------------------------------------
+def test_cli_airl_refuses_bad_demos_with_exit_code_2(tmp_path, capsys) -> None:
+    from rewardlab.cli import main
+
+    np.savez(tmp_path / "d.npz", observations=np.zeros((3, 2)), actions=np.zeros((2, 1)),
+             lengths=np.array([2]))
+    argv = ["irl", "--algo", "airl", "--env", "Pendulum-v1", "--demos", str(tmp_path / "d.npz"),
+            "--out", str(tmp_path / "out")]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "d.npz: key 'observations' has 2 values per row but the env's" in err
+    argv[-3] = str(tmp_path / "missing.npz")
+    assert main(argv) == 2
+    assert "missing.npz: the file does not exist" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_cli_airl_writes_the_reward_and_irl_json(tmp_path, capsys) -> None:
+    from rewardlab.cli import main
+
+    demos = record_demos("Pendulum-v1", pendulum_expert, 2, seed=0).save(tmp_path / "d.npz")
+    out = tmp_path / "out"
+    argv = ["irl", "--algo", "airl", "--env", "Pendulum-v1", "--demos", str(demos), "--out",
+            str(out), "--gamma", "0.9", "--steps", "128", "--retrain-steps", "128",
+            "--episodes", "2", "--ppo", "n_envs=2", "--ppo", "n_steps=64", "--ppo", "n_epochs=1"]
+    assert main(argv) == 0
+    doc = json.loads((out / "irl.json").read_text())
+    ev = doc["evaluation"]
+    for key in ("expert_return", "random_return", "policy_return", "retrained_return", "epic"):
+        assert math.isfinite(ev[key]), key
+    assert ev["expert_episodes"] == 2 and ev["policy_episodes"] == 2
+    assert doc["config"]["gamma"] == 0.9 and doc["ppo"]["n_steps"] == 64
+    back = load_airl_reward(out / "reward")
+    assert back.gamma == 0.9 and back.hidden == (32, 32)
+    assert "wrote" in capsys.readouterr().out

@@ -51,9 +51,8 @@ if TYPE_CHECKING:
     from rewardlab.irl.adversarial import AIRLConfig, AIRLResult, airl
     from rewardlab.irl.airl_eval import AIRLEvaluation, evaluate_airl
     from rewardlab.irl.airl_nets import AIRLReward, load_airl_reward
-    from rewardlab.irl.demos_continuous import TransitionDemos
-    from rewardlab.irl.scripted_experts import record_demos
     from rewardlab.irl.demos import Demonstrations, ExpertOccupancy, rollouts
+    from rewardlab.irl.demos_continuous import TransitionDemos
     from rewardlab.irl.evaluate import Evaluation, estimated_expert_policy, evaluate
     from rewardlab.irl.forward import (
         Visitation,
@@ -64,6 +63,7 @@ if TYPE_CHECKING:
     )
     from rewardlab.irl.maxent import maxent, onehot_features
     from rewardlab.irl.result import IRLResult, TrainingHistory
+    from rewardlab.irl.scripted_experts import record_demos
     from rewardlab.irl.term import FeatureReward, load_reward_term, save_reward_term
 
 # Names before 0.2 (see CHANGELOG.md); each warns and forwards to the new name.
@@ -89,8 +89,8 @@ __all__ = [
     "IRLResult",
     "TrainingHistory",
     "TransitionDemos",
-    "airl",
     "Visitation",
+    "airl",
     "estimated_expert_policy",
     "evaluate",
     "evaluate_airl",

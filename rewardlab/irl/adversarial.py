@@ -334,7 +334,6 @@ def airl(
             p_obs = torch.from_numpy(obs_b.reshape(-1, d))
             p_next = torch.from_numpy(next_b.reshape(-1, d))
             p_term = torch.from_numpy(term_b.reshape(-1))
-            p_act = act_b[:, 0].reshape(T * n, -1) if info.continuous else act_b.reshape(-1)
             p_logp = logp_b.reshape(-1)
             m = T * n
             bs = min(cfg.disc_batch_size, m)

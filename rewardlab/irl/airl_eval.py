@@ -169,7 +169,8 @@ def retrain_on_reward(
     maker: Any, reward: Any, ppo: dict[str, Any], gamma: float, steps: int, seed: int
 ) -> tuple[Any, Any]:
     """A fresh PPO run (``"ppo"`` trainer engine) trained ``steps`` env steps on ``reward`` (an
-    ``rl.Reward``) with ``rl.ReturnScaling(gamma)``; returns the learner (``PPOBatch``) and the env's ``SpaceInfo``."""
+    ``rl.Reward``) with ``rl.ReturnScaling(gamma)``; returns the learner (``PPOBatch``) and the
+    env's ``SpaceInfo``."""
     from rewardlab.irl.adversarial import ppo_run
     from rewardlab.normalize import ReturnScaling
     from rewardlab.pipeline import RewardPipeline

@@ -12,8 +12,8 @@ The discriminator's logit (Fu, Luo & Levine 2018, eq. 4–5) is built from them 
     f(s, a, s') = g(s) + γ·h(s')·[not terminated] − h(s)
     D(s, a, s') = exp f / (exp f + π(a|s)),   logit D = f − log π(a|s)
 
-Training runs in torch (:mod:`rewardlab.irl.adversarial`); once trained, the networks are plain numpy
-arrays (:class:`AIRLReward`), so using the reward in an env step needs no torch.
+Training runs in torch (:mod:`rewardlab.irl.adversarial`); once trained, the networks are plain
+numpy arrays (:class:`AIRLReward`), so using the reward in an env step needs no torch.
 
 Files (:meth:`AIRLReward.save` / :func:`load_airl_reward`): ``NAME.pt``, a torch state dict
 of tensors only (``torch.save``; read back with ``torch.load(weights_only=True)``, so no code is
@@ -223,7 +223,9 @@ def load_airl_reward(path: str | Path) -> AIRLReward:
     pt, js = base.with_name(base.name + ".pt"), base.with_name(base.name + ".json")
     for f in (pt, js):
         if not f.is_file():
-            raise ConfigError(f"AIRL reward: {f} does not exist (save writes NAME.pt and NAME.json).")
+            raise ConfigError(
+                f"AIRL reward: {f} does not exist (save writes NAME.pt and NAME.json)."
+            )
     try:
         arch = json.loads(js.read_text())
     except (OSError, ValueError) as exc:

@@ -17,6 +17,8 @@ Usage::
 term), ``summary.json`` (convergence and the evaluation against the env's reward) and, with the
 ``report`` extra, ``learning_curve.png``. Exit code 0 when the convergence rule was met, 1 when
 not, 2 on bad input.
+
+``--algo airl`` learns from continuous demonstrations instead (:mod:`rewardlab.irl.airl_cli`).
 """
 
 from __future__ import annotations
@@ -108,7 +110,7 @@ def _true_reward(spec: str, mdp: Any) -> Any:
     return arr
 
 
-def _out_dir(text: str) -> Path:
+def out_dir(text: str) -> Path:
     """Create ``--out`` before any work, or say why it cannot be written."""
     out = Path(text)
     if out.exists() and not out.is_dir():
@@ -150,11 +152,16 @@ def _plot(curve: dict[str, Any], history: Any, path: Path) -> bool:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Execute ``rewardlab irl``; returns 0 (converged) or 1 (not converged)."""
+    """Execute ``rewardlab irl``; returns 0 (converged) or 1 (not converged); ``--algo airl``
+    runs :func:`rewardlab.irl.airl_cli.run`."""
+    if args.algo == "airl":
+        from rewardlab.irl.airl_cli import run as run_airl
+
+        return run_airl(args)
     from rewardlab.irl.demos import Demonstrations
     from rewardlab.irl.maxent import maxent
 
-    out = _out_dir(args.out)
+    out = out_dir(args.out)
     mdp = _load_mdp(args)
     demos = Demonstrations.load(args.demos)
     horizon = _horizon(args.horizon, demos)
@@ -221,20 +228,31 @@ def register(subparsers: Any) -> None:
     """Add the ``irl`` sub-command."""
     p = subparsers.add_parser(
         "irl",
-        help="learn a reward from demonstrations (maximum causal entropy IRL, tabular, exact)",
+        help="learn a reward from demonstrations (MaxEnt IRL on tabular envs; AIRL on "
+        "continuous ones)",
         description=(
             "Learn a reward from demonstrations on a tabular env by maximum (causal) entropy IRL, "
             "evaluate it against the env's reward and write it to --out. Exit code 0 when "
-            "converged, 1 when not, 2 on bad input."
+            "converged, 1 when not, 2 on bad input. With --algo airl: adversarial IRL on a "
+            "Gymnasium env with Box observations (demos: .npz of observations, actions, "
+            "lengths, or a Minari dataset), writes reward.pt, reward.json and irl.json."
         ),
     )
+    p.add_argument(
+        "--algo", choices=("maxent", "airl"), default="maxent",
+        help="maxent (tabular, exact; default) or airl (continuous observations, PPO)",
+    )  # fmt: skip
     p.add_argument("--env", required=True, help="Gymnasium toy-text env id or a grid map file")
     p.add_argument(
         "--env-arg", action="append", metavar="KEY=VALUE",
         help="keyword for gymnasium.make, repeatable (e.g. is_slippery=false)",
     )  # fmt: skip
     p.add_argument("--slip", type=float, default=0.0, help="grid map: slip probability (0)")
-    p.add_argument("--demos", required=True, help=".npz with states, actions, lengths")
+    p.add_argument(
+        "--demos", required=True,
+        help=".npz with states, actions, lengths (airl: observations, actions, lengths, or a "
+        "Minari dataset id / directory)",
+    )  # fmt: skip
     p.add_argument("--features", default="onehot", help="onehot | onehot-sa | FILE.npy (onehot)")
     p.add_argument("--gamma", type=float, default=0.99, help="discount (0.99)")
     p.add_argument("--horizon", help="H or 'inf' (default: the longest demonstration)")
@@ -247,8 +265,12 @@ def register(subparsers: Any) -> None:
     p.add_argument("--grad-tol", type=float, default=1e-6, help="stop at this ‖∇‖₂ (1e-6)")
     p.add_argument(
         "--true-reward", default="env",
-        help="evaluate against: env (the env's reward), none, or a .npy table (env)",
+        help="evaluate against: env (the env's reward), none, or a .npy table (env); airl: "
+        "env, none or module:function R(s, a, s') for EPIC",
     )  # fmt: skip
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    from rewardlab.irl.airl_cli import add_arguments
+
+    add_arguments(p)
     p.set_defaults(func=run)

@@ -302,7 +302,8 @@ class TransitionDemos:
                 "read from them. Pass expert_return= to the evaluation or record rewards."
             )
         t = np.arange(len(self)) - np.repeat(np.cumsum(self.lengths) - self.lengths, self.lengths)
-        return np.bincount(self.episode, self.rewards * gamma**t, minlength=self.n_episodes)
+        sums = np.bincount(self.episode, self.rewards * gamma**t, minlength=self.n_episodes)
+        return np.asarray(sums, dtype=np.float64)
 
     # -- checks ------------------------------------------------------------------------------
     def check(self, env: Any) -> None:
