@@ -9,6 +9,8 @@ import math
 import gymnasium as gym
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import rewardlab as rl
 from rewardlab.errors import ConfigError, InvalidParameterError
@@ -99,6 +101,27 @@ def test_shaped_f_on_torch_tensors_equals_numpy_and_the_logit_is_f_minus_log_pi(
     logp = np.log(0.25)
     d = 1.0 / (1.0 + math.exp(-airl_logit(1.7, logp)))
     assert d == pytest.approx(math.exp(1.7) / (math.exp(1.7) + 0.25))  # D = e^f / (e^f + π)
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    length=st.integers(1, 12),
+    terminated=st.booleans(),
+    gamma=st.floats(0.5, 1.0),
+    seed=st.integers(0, 2**16),
+)
+def test_discounted_f_telescopes_to_g_minus_h_at_the_start(length, terminated, gamma, seed):
+    """Σ_t γ^t f_t = Σ_t γ^t g(s_t) − h(s_0) (+ γ^T h(s_T) when the episode was truncated)."""
+    m = _model(gamma=gamma, seed=seed % 7)
+    s = np.random.default_rng(seed).normal(size=(length + 1, 3))
+    term = np.zeros(length, dtype=bool)
+    term[-1] = terminated
+    f = m.f(s[:-1], s[1:], term)
+    disc = gamma ** np.arange(length)
+    expected = (disc * m.g(s[:-1])).sum() - m.h(s[:1])[0]
+    if not terminated:
+        expected += gamma**length * m.h(s[-1:])[0]
+    assert (disc * f).sum() == pytest.approx(expected, rel=1e-9, abs=1e-9)
 
 
 # -- files ---------------------------------------------------------------------------------------
