@@ -11,8 +11,9 @@ same hyperparameters (rl-zoo3's Pendulum table, no gSDE; rewardlab's batched ``p
 ``PPO`` for imitation) for the same env steps. rewardlab's policy reward is the paper's
 ``f − log π``; imitation's AIRL trains its generator on ``f`` (its ``reward_train``).
 
-Measured the same way on both sides: the AIRL training wall time (``airl(...)`` vs
-``AIRL.train(...)``, one torch thread each, imports and demo loading not timed); then a fresh PPO
+Measured the same way on both sides: the AIRL training wall time and process CPU time
+(``airl(...)`` vs ``AIRL.train(...)``, one torch thread each, imports and demo loading not
+timed; on a shared machine the CPU time is the steadier of the two); then a fresh PPO
 (new seed, same settings, same steps, rewards return-scaled — ``rl.ReturnScaling`` vs SB3
 ``VecNormalize(norm_obs=False)``) trained on each side's frozen learned ``g`` alone, and the true
 return of 10 deterministic episodes (reset seeds 10000…) of AIRL's own policy and of the
@@ -113,9 +114,9 @@ trainer = AIRL(demonstrations=trajs, demo_batch_size=256, venv=venv, gen_algo=le
                reward_net=net, n_disc_updates_per_round=64,
                disc_opt_kwargs={"lr": spec["disc_lr"]}, allow_variable_horizon=True,
                init_tensorboard=False)
-t0 = time.perf_counter()
+t0, c0 = time.perf_counter(), time.process_time()
 trainer.train(spec["steps"])
-airl_s = time.perf_counter() - t0
+airl_s, airl_cpu = time.perf_counter() - t0, time.process_time() - c0
 policy = evaluate(learner)
 g = trainer.reward_test
 g.eval()
@@ -126,7 +127,8 @@ fresh = ppo(env2, 1)
 fresh.learn(spec["steps"])
 retrain_s = time.perf_counter() - t0
 import imitation, gymnasium, stable_baselines3
-print(json.dumps({"airl_seconds": airl_s, "policy": policy, "retrained": evaluate(fresh),
+print(json.dumps({"airl_seconds": airl_s, "airl_cpu_seconds": airl_cpu, "policy": policy,
+                  "retrained": evaluate(fresh),
                   "retrain_seconds": retrain_s, "steps_done": int(learner.num_timesteps),
                   "versions": {"imitation": imitation.__version__, "torch": th.__version__,
                                "gymnasium": gymnasium.__version__,
@@ -153,9 +155,12 @@ def run_rewardlab(env_id: str, demos: Any, steps: int, episodes: int) -> dict[st
 
     torch.set_num_threads(1)
     _, true_r, gamma = TASKS[env_id]
+    c0 = time.process_time()
     res = rl.irl.airl(env_id, demos, total_steps=steps, gamma=gamma, seed=0)
+    cpu = time.process_time() - c0
     ev = rl.irl.evaluate_airl(res, episodes=episodes, retrain_steps=steps, true_reward=true_r)
-    return {"airl_seconds": res.seconds, "evaluation": ev.to_dict(), "history": res.history}
+    return {"airl_seconds": res.seconds, "airl_cpu_seconds": cpu, "evaluation": ev.to_dict(),
+            "history": res.history}
 
 
 def run_imitation(py: Path, env_id: str, demo_file: Path, steps: int, episodes: int) -> dict:
@@ -201,18 +206,21 @@ def main() -> None:
             task["imitation"] = run_imitation(py, env_id, demo_file, args.steps, args.episodes)
             print(f"[{env_id}] imitation done in {time.perf_counter() - t0:.0f} s", flush=True)
         results["tasks"][env_id] = task
+        if args.json:  # after every task: a cut-short run keeps what it measured
+            args.json.write_text(json.dumps(results, indent=2, default=float))
     print()
     print(f"AIRL, {args.steps} env steps each side (then a fresh PPO retrained {args.steps} steps "
           f"on the frozen g); true returns over {args.episodes} deterministic episodes")
-    head = ("| task | expert | random | side | AIRL wall s | AIRL policy (norm.) | "
+    head = ("| task | expert | random | side | AIRL wall s | AIRL CPU s | AIRL policy (norm.) | "
             "retrained on g (norm.) | EPIC(g, true) |")
     print(head)
-    print("|" + "---|" * 8)
+    print("|" + "---|" * 9)
     for env_id, task in results["tasks"].items():
         ev = task["rewardlab"]["evaluation"]
         e, r = ev["expert_return"], ev["random_return"]
         secs = task["rewardlab"]["airl_seconds"]
-        print(f"| {env_id} | {e:.1f} | {r:.1f} | rewardlab | {secs:.0f}"
+        cpu = task["rewardlab"]["airl_cpu_seconds"]
+        print(f"| {env_id} | {e:.1f} | {r:.1f} | rewardlab | {secs:.0f} | {cpu:.0f}"
               f" | {ev['policy_return']:.1f} ({ev['policy_normalized']:.2f}) | "
               f"{ev['retrained_return']:.1f} ({ev['retrained_normalized']:.2f}) | "
               f"{ev['epic']:.3f} [{ev['epic_interval'][0]:.3f}, {ev['epic_interval'][1]:.3f}] |")
@@ -221,11 +229,13 @@ def main() -> None:
             p, q = float(np.mean(im["policy"])), float(np.mean(im["retrained"]))
             im["policy_normalized"], im["retrained_normalized"] = norm(p, e, r), norm(q, e, r)
             ratio = task["rewardlab"]["airl_seconds"] / im["airl_seconds"]
-            task["wall_ratio"] = ratio
-            print(f"| {env_id} | | | imitation | {im['airl_seconds']:.0f} | {p:.1f} "
+            cpu_ratio = task["rewardlab"]["airl_cpu_seconds"] / im["airl_cpu_seconds"]
+            task["wall_ratio"], task["cpu_ratio"] = ratio, cpu_ratio
+            print(f"| {env_id} | | | imitation | {im['airl_seconds']:.0f} | "
+                  f"{im['airl_cpu_seconds']:.0f} | {p:.1f} "
                   f"({im['policy_normalized']:.2f}) | {q:.1f} ({im['retrained_normalized']:.2f}) "
                   f"| — |")
-            print(f"|   | | | ratio rewardlab/imitation wall | {ratio:.2f}× | | | |")
+            print(f"|   | | | rewardlab / imitation | {ratio:.2f}× | {cpu_ratio:.2f}× | | | |")
     if "imitation" in next(iter(results["tasks"].values())):
         results["versions"] = next(iter(results["tasks"].values()))["imitation"]["versions"]
     if args.json:
