@@ -279,8 +279,15 @@ def test_minari_dataset_created_locally_loads_by_id_and_by_path(tmp_path, monkey
     np.testing.assert_array_equal(by_obj.actions, by_id.actions)
     by_path = TransitionDemos.from_minari(tmp_path / "datasets" / "rewardlab" / "mcc-expert-v0")
     np.testing.assert_array_equal(by_path.obs, by_id.obs)
+
+
+def test_an_unknown_minari_id_is_a_named_error(tmp_path, monkeypatch) -> None:
+    pytest.importorskip("minari")
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path))
     with pytest.raises(ConfigError, match="Minari dataset 'rewardlab/nope-v0': not found"):
         TransitionDemos.from_minari("rewardlab/nope-v0")
+    with pytest.raises(ConfigError, match="Minari dataset 'rewardlab/nope-v0': not found"):
+        rl.irl.airl("Pendulum-v1", "rewardlab/nope-v0")
 
 
 # -- a tiny end-to-end run -----------------------------------------------------------------------
