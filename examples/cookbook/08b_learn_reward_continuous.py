@@ -3,7 +3,7 @@
 AIRL (Fu, Luo & Levine 2018) learns a state reward g(s) and a potential h(s) whose
 discriminator is f = g(s) + γh(s') − h(s). The honest test of g is transfer: train a *fresh*
 PPO policy on g alone and measure its true return against the expert and a random policy.
-Seeded; about 100 s of CPU on one core (at half this budget, 24,576 steps each, neither policy
+Seeded; about 70 s of CPU on one core (at half this budget, 24,576 steps each, neither policy
 has learned yet: 0.02 and 0.08 normalized). Exits 1 if the retrained policy scores below 0.5.
 
 Run: python examples/cookbook/08b_learn_reward_continuous.py
