@@ -88,9 +88,15 @@ class TransitionDemos:
         source: how errors name the demos (a file path, a dataset id).
 
     Attributes:
-        obs / next_obs: float64 ``(N, obs_dim)``; actions float64 ``(N, act_dim)`` or int64
-        ``(N,)``; terminated ``(N,)`` bool; lengths ``(E,)``; episode ``(N,)`` episode index;
-        rewards ``(N,)`` or None; discrete_actions; source.
+        obs: float64 ``(N, obs_dim)``, the observation at each step.
+        next_obs: float64 ``(N, obs_dim)``, the observation after each step.
+        actions: float64 ``(N, act_dim)`` (``Box``) or int64 ``(N,)`` (``Discrete``).
+        terminated: ``(N,)`` bool.
+        lengths: ``(E,)`` steps per episode.
+        episode: ``(N,)`` the episode index of each step.
+        rewards: ``(N,)`` or None.
+        discrete_actions: whether the actions are integers.
+        source: how errors name the demos.
 
     Example:
         >>> import numpy as np
