@@ -51,8 +51,10 @@ from rewardlab.errors import (
     NonFiniteRewardError,
     NonFiniteRewardWarning,
     TermShapeError,
+    require_extra,
 )
 from rewardlab.normalize import Normalizer, ReturnScaling, RewardZScore
+from rewardlab.pipeline_fused import FusedStep, fusable
 from rewardlab.reward import Reward, report_term_failure
 from rewardlab.shaping.potential_shaping import PotentialCache, PotentialShaping
 from rewardlab.terms.auxiliary import ActionCost
@@ -67,7 +69,10 @@ from rewardlab.transition import (
     step_index1,
 )
 
-__all__ = ["RewardPipeline", "StepOutput"]
+__all__ = ["ENGINES", "RewardPipeline", "StepOutput"]
+
+#: Accepted values of ``RewardPipeline(engine=...)``.
+ENGINES = ("auto", "numba", "numpy")
 
 # how step_single evaluates a term (see RewardPipeline.bind)
 _GENERIC, _ENV_REWARD, _SHAPING, _ACTION_TABLE = 0, 1, 2, 3
@@ -112,6 +117,11 @@ class RewardPipeline:
         clip: optional ``(low, high)``; applied last. Clipping saturates: values beyond a bound
             lose their ordering, and clipping after shaping breaks the invariance guarantee (the
             linter says so).
+        engine: how :meth:`step` runs a batch: ``"auto"`` (default: the fused numba kernel of
+            :mod:`rewardlab.pipeline_fused` when numba is installed and the normalizer is None or
+            a float64 :class:`~rewardlab.ReturnScaling`, else NumPy), ``"numba"`` (the same, but
+            numba must be installed: extra ``fast``) or ``"numpy"``. Same numbers either way
+            (to rounding; tested).
     """
 
     def __init__(
@@ -120,7 +130,12 @@ class RewardPipeline:
         *,
         normalize: Normalizer | None = None,
         clip: tuple[float, float] | None = None,
+        engine: str = "auto",
     ) -> None:
+        if engine not in ENGINES:
+            raise InvalidParameterError(
+                f"RewardPipeline: engine must be one of {ENGINES}, got {engine!r}."
+            )
         if not isinstance(reward, Reward):
             raise InvalidParameterError(
                 f"expected an rl.Reward, got {type(reward).__name__} ({reward!r}). Build one with "
@@ -150,6 +165,10 @@ class RewardPipeline:
         self.num_envs = 0
         self.global_step = 0
         self.nonfinite_count = 0
+        self.engine = engine
+        if engine == "numba":
+            require_extra("numba", "fast", "the reward pipeline's fused step (engine='numba')")
+        self._fused: FusedStep | None = None
 
     @property
     def names(self) -> list[str]:
@@ -188,6 +207,10 @@ class RewardPipeline:
         # step_single keeps env 0's sums as Python floats while it runs; step() folds them back
         self._sums1: list[float] | None = None
         self._all_true = np.ones(num_envs, dtype=bool)
+        self._fused = None
+        if self.engine != "numpy" and fusable(self.normalizer) and _has_numba():
+            plan = [(name, term, shaping and shaping[1]) for name, term, shaping, _ in self._plan]
+            self._fused = FusedStep(plan, self._weights, self.normalizer, self.clip, num_envs)
 
     def reset(self, mask: np.ndarray | None = None, *, returns: bool = False) -> None:
         """Start new episodes in the envs of ``mask`` (all envs if None).
@@ -246,6 +269,19 @@ class RewardPipeline:
                 f"{n} envs."
             )
         all_valid = valid is None
+        if self._fused is not None:
+            if not self._t.flags.writeable:  # step_single's read-only view: the kernel writes t
+                self._t = self._t.copy()
+            if self._sums1 is not None:
+                self._fold_sums1()
+            fused = self._fused.step(
+                obs, action, next_obs, env_reward, terminated, truncated, infos, valid,
+                self._t, self._sums, self._prev_action, self._handle_nonfinite,
+            )  # fmt: skip
+            self.global_step += 1
+            if self._needs_prev:
+                self._prev_action = np.array(action, dtype=np.float64, copy=True)
+            return StepOutput(*fused)
         if valid is None:
             valid = self._all_true
         done = terminated | truncated
@@ -269,7 +305,7 @@ class RewardPipeline:
         raw, matrix = self.reward.evaluate_matrix(tr, self._compute)
         # NaN and ±inf in any term propagate into the weighted total
         if np.count_nonzero(np.isfinite(raw)) != n:
-            raw, matrix = self._handle_nonfinite(raw, matrix, tr)
+            raw, matrix = self._handle_nonfinite(raw, matrix, tr.t)
         reward = raw
         own = self._own_norm
         if own is not None:
@@ -359,7 +395,7 @@ class RewardPipeline:
             if tr is None:
                 tr = self._transition1(*args)
             raw_a, matrix = self._handle_nonfinite(
-                np.array([raw]), np.array(values).reshape(-1, 1), tr
+                np.array([raw]), np.array(values).reshape(-1, 1), tr.t
             )
             raw, values = raw_a.item(), matrix[:, 0].tolist()
         own = self._own_norm
@@ -442,7 +478,7 @@ class RewardPipeline:
         return out
 
     def _handle_nonfinite(
-        self, raw: np.ndarray, matrix: np.ndarray, tr: Transition
+        self, raw: np.ndarray, matrix: np.ndarray, t: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
         policy = self.reward.on_nonfinite
         finite = np.isfinite(matrix)
@@ -456,7 +492,7 @@ class RewardPipeline:
             value = float(raw[i])
         where = (
             f"term {name!r} returned {value!r} for env {i} at step {self.global_step} "
-            f"(episode step {int(tr.t[i])})"
+            f"(episode step {int(t[i])})"
         )
         if name in self._shaping:
             where += (
@@ -474,3 +510,11 @@ class RewardPipeline:
         matrix = np.where(finite, matrix, 0.0)
         wvec = np.array([self.reward.weights[k] for k in self._names])
         return wvec @ matrix, matrix
+
+
+def _has_numba() -> bool:
+    try:
+        import numba  # noqa: F401
+    except ImportError:
+        return False
+    return True

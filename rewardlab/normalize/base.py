@@ -53,6 +53,16 @@ class StatsNormalizer:
         return self._scale
 
     @property
+    def moments(self) -> tuple[float, float, float]:
+        """``(μ, σ², n)`` as plain floats (what :attr:`stats` holds, without building it)."""
+        return self._mean, self._var, self._count
+
+    def commit_stats(self, mean: float, var: float, count: float) -> None:
+        """Adopt statistics updated outside this object (the reward pipeline's fused kernel,
+        which applies this class's formulas); refuses non-finite ones and changes nothing then."""
+        self._commit(mean, var, count)
+
+    @property
     def frozen(self) -> bool:
         """When True, :meth:`normalize` does not update the statistics."""
         return self._frozen

@@ -28,7 +28,7 @@ from rewardlab.normalize.validate import (
     step_arrays,
 )
 
-__all__ = ["SEMANTICS", "ReturnScaling", "advance_returns", "scale_rewards"]
+__all__ = ["SEMANTICS", "ReturnScaling", "advance_return", "advance_returns", "scale_rewards"]
 
 Semantics = Literal["episodic", "gymnasium", "sb3"]
 
@@ -91,6 +91,27 @@ def advance_returns(
     carried = seen.copy()
     np.copyto(carried, 0, where=done)  # cheaper than boolean-mask assignment
     return seen, carried
+
+
+def advance_return(
+    g: float, r: float, terminated: bool, truncated: bool, gamma: float, gymnasium: bool
+) -> tuple[float, float]:
+    """:func:`advance_returns` for one env on floats (``gymnasium`` False: sb3 and episodic).
+
+    The scalar loop shape of the same formulas, the same operations in the same order: plain
+    Python that numba also compiles (the reward pipeline's fused kernel calls it per env).
+
+    Example:
+        >>> advance_return(2.0, 1.0, True, False, 0.5, True)
+        (1.0, 1.0)
+        >>> advance_return(2.0, 1.0, False, True, 0.5, False)
+        (2.0, 0.0)
+    """
+    if gymnasium:
+        seen = g * gamma * (1 - terminated) + r
+        return seen, seen
+    seen = g * gamma + r
+    return seen, (0.0 if (terminated or truncated) else seen)
 
 
 def scale_rewards(reward: np.ndarray, scale: float, clip: Clip) -> np.ndarray:
@@ -294,6 +315,21 @@ class ReturnScaling(StatsNormalizer):
         finite rewards and bool ``(N,)`` flags (rewardlab's reward pipeline)."""
         r, term, trunc, ok = reward, terminated, truncated, valid
         n = r.shape[0]
+        g = self.accumulator_buffer(n)
+        if n == 1 and self._scalar_ok:
+            one_ok = True if ok is None else bool(ok[0])
+            return np.array([self._step_one(g, float(r[0]), bool(term[0]), bool(trunc[0]), one_ok)])
+        return self._normalize_many(g, r, term, trunc, ok)
+
+    def accumulator_buffer(self, n: int) -> np.ndarray:
+        """The live per-env accumulator ``G`` (allocated as zeros on first use), not a copy.
+
+        The reward pipeline's fused kernel advances it in place with this class's formulas
+        (:func:`advance_return`); anyone else reads :attr:`accumulator`.
+
+        Raises:
+            TermShapeError: the accumulator was allocated for another number of envs.
+        """
         g = self._g
         if g is None:
             g = self._g = np.zeros(n, dtype=self._dtype)
@@ -304,10 +340,7 @@ class ReturnScaling(StatsNormalizer):
                 "call. Use one ReturnScaling per vector env, or load_state_dict() a state saved "
                 f"with {n} accumulators."
             )
-        if n == 1 and self._scalar_ok:
-            one_ok = True if ok is None else bool(ok[0])
-            return np.array([self._step_one(g, float(r[0]), bool(term[0]), bool(trunc[0]), one_ok)])
-        return self._normalize_many(g, r, term, trunc, ok)
+        return g
 
     def step_one(
         self, reward: float, terminated: bool, truncated: bool, valid: bool = True
@@ -330,25 +363,16 @@ class ReturnScaling(StatsNormalizer):
         # Scalar twin of _normalize_many for N == 1 (float64): the same operations in the same
         # order on Python floats, so the numbers are identical (tested) at a fraction of the cost.
         sem = self._semantics
-        if sem == "gymnasium":
-            if ok:
-                seen = float(g[0]) * self._gamma * (1 - term) + r
-                if not self._frozen:
-                    self._commit_one(seen)
-                g[0] = seen
-        elif sem == "sb3":
-            seen = float(g[0])
-            if not self._frozen:
-                seen = seen * self._gamma + r
-                self._commit_one(seen)
-            g[0] = 0.0 if (term or trunc) else seen
-        else:
-            if not ok:
-                return 0.0
-            seen = float(g[0]) * self._gamma + r
+        if sem == "sb3" and self._frozen:  # SB3 training=False: G is not advanced, only zeroed
+            g[0] = 0.0 if (term or trunc) else float(g[0])
+        elif ok or sem == "sb3":
+            gym = sem == "gymnasium"
+            seen, carried = advance_return(float(g[0]), r, term, trunc, self._gamma, gym)
             if not self._frozen:
                 self._commit_one(seen)
-            g[0] = 0.0 if (term or trunc) else seen
+            g[0] = carried
+        elif sem == "episodic":
+            return 0.0
         out = r / self._scale
         clip = self._clip
         if clip is not None:

@@ -42,7 +42,7 @@ from rewardlab.shaping.potentials import Potential, StatePotential, as_potential
 from rewardlab.terms.base import Term
 from rewardlab.transition import Transition, step_index1
 
-__all__ = ["PotentialCache", "PotentialShaping", "shaping_reward"]
+__all__ = ["PotentialCache", "PotentialShaping", "shaping_reward", "shaping_reward1"]
 
 
 def shaping_reward(phi_t: Any, phi_tp1: Any, terminated_t: Any, gamma: float) -> Any:
@@ -59,11 +59,22 @@ def shaping_reward(phi_t: Any, phi_tp1: Any, terminated_t: Any, gamma: float) ->
         >>> shaping_reward(-1.0, -0.5, True, 0.99)
         1.0
     """
-    if terminated_t is True:
-        phi_tp1 = 0.0
-    elif terminated_t is not False:
-        phi_tp1 = np.where(terminated_t, 0.0, phi_tp1)
-    return gamma * phi_tp1 - phi_t
+    if terminated_t is True or terminated_t is False:
+        return shaping_reward1(phi_t, phi_tp1, terminated_t, gamma)
+    return gamma * np.where(terminated_t, 0.0, phi_tp1) - phi_t
+
+
+def shaping_reward1(phi_t: float, phi_tp1: float, terminated_t: bool, gamma: float) -> float:
+    """:func:`shaping_reward` on floats: ``F_t = γ·(0 if terminated_t else Φ(s_{t+1})) − Φ(s_t)``.
+
+    The scalar loop shape of the same formula; plain Python that numba also compiles (the reward
+    pipeline's fused kernel, :mod:`rewardlab.pipeline_numba`, calls it per env).
+
+    Example:
+        >>> shaping_reward1(-1.0, -0.5, False, 0.99), shaping_reward1(-1.0, float("nan"), True, 0.9)
+        (0.505, 1.0)
+    """
+    return gamma * (0.0 if terminated_t else phi_tp1) - phi_t
 
 
 class PotentialCache:
@@ -147,6 +158,17 @@ class PotentialShaping(Term):
             )
         return phi
 
+    def evaluate_next(
+        self, next_obs: Any, t: np.ndarray, valid: np.ndarray, all_valid: bool
+    ) -> np.ndarray:
+        """``Φ(s_{t+1}, t+1)`` for a batch: at ``t + 1`` where ``valid``, at 0 on autoreset steps
+        (``next_obs`` is then the reset observation); ``t`` is not built for a state potential."""
+        if self._state_fn is not None:  # Φ(s) ignores t
+            t_next = t
+        else:
+            t_next = t + 1 if all_valid else np.where(valid, t + 1, 0)
+        return self.evaluate(next_obs, t_next, t.shape[0])
+
     def __call__(self, tr: Transition) -> np.ndarray:
         """Shaping for a batch, evaluating both potentials (no cache)."""
         n = tr.num_envs
@@ -169,11 +191,7 @@ class PotentialShaping(Term):
             need = ~cache.ok & tr.valid
             if np.count_nonzero(need):
                 phi_t = np.where(need, self.evaluate(tr.obs, tr.t, n), phi_t)
-        if self._state_fn is not None:  # Φ(s) ignores t
-            t_next = tr.t
-        else:
-            t_next = tr.t + 1 if tr.all_valid else np.where(tr.valid, tr.t + 1, 0)
-        phi_tp1 = self.evaluate(tr.next_obs, t_next, n)
+        phi_tp1 = self.evaluate_next(tr.next_obs, tr.t, tr.valid, tr.all_valid)
         terminated = tr.terminated if tr.any_terminated else False
         f = shaping_reward(phi_t, phi_tp1, terminated, self.gamma)
         if not tr.all_valid:

@@ -1,0 +1,257 @@
+"""numba kernel of the reward pipeline's fused batched step (extra ``fast``), imported when used.
+
+One call does, for every env, what :meth:`rewardlab.pipeline.RewardPipeline.step` does in about
+fifty NumPy calls: the built-in terms (env reward, potential shaping from the cache, a discrete
+action-cost table), the validity mask, the weighted sum, the finiteness check, the return
+accumulator and running statistics of :class:`~rewardlab.ReturnScaling`, the division and both
+clips, the episode sums, the episode steps and the end-of-episode resets. The formulas are not
+written again here: the kernel calls the scalar loop shapes of the library's own definitions
+(:func:`~rewardlab.shaping.potential_shaping.shaping_reward1`,
+:func:`~rewardlab.normalize.return_scaling.advance_return`,
+:func:`~rewardlab.normalize.running_stats.combine_moments`), compiled by numba. The batch
+moments are NumPy's own algorithm (pairwise summation, then ``/ n``), so the statistics are those
+of ``np.mean`` / ``np.var`` bit for bit (tested). No ``fastmath``: every float operation is the
+IEEE one NumPy performs. Compiled on first use and cached on disk (``cache=True``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from rewardlab.normalize.return_scaling import advance_return
+from rewardlab.normalize.running_stats import combine_moments
+from rewardlab.shaping.potential_shaping import shaping_reward1
+
+__all__ = ["fused_step", "pairwise_sum"]
+
+_jit = numba.njit(cache=True, nogil=True, inline="always")
+_shaping = _jit(shaping_reward1)
+_advance = _jit(advance_return)
+_combine = _jit(combine_moments)
+
+# row kinds (RewardPipeline's fused plan)
+GIVEN, ENV_REWARD, SHAPING, ACTION_TABLE = 0, 1, 2, 3
+# normalizer modes
+NO_NORM, GYMNASIUM, SB3, EPISODIC = 0, 1, 2, 3
+# status codes
+OK, NONFINITE, BAD_ACTION, STATS_OVERFLOW = 0, 1, 2, 3
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _block_sum(a, lo, n):
+    # NumPy's pairwise_sum for n <= 128: a plain loop below 8, else eight accumulators
+    if n < 8:
+        res = 0.0
+        for i in range(lo, lo + n):
+            res += a[i]
+        return res
+    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+    i = lo + 8
+    stop = lo + n - n % 8
+    while i < stop:
+        r0 += a[i]
+        r1 += a[i + 1]
+        r2 += a[i + 2]
+        r3 += a[i + 3]
+        r4 += a[i + 4]
+        r5 += a[i + 5]
+        r6 += a[i + 6]
+        r7 += a[i + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < lo + n:
+        res += a[i]
+        i += 1
+    return res
+
+
+@numba.njit(cache=True, nogil=True)
+def pairwise_sum(a, lo, n):
+    """``np.add.reduce(a[lo:lo + n])`` bit for bit: NumPy's pairwise summation (blocks of at most
+    128 summed with eight accumulators; longer runs split in halves at multiples of 8, each half
+    summed the same way, then added). NumPy recurses; this walks the same tree with an explicit
+    stack (numba cannot load a recursive function from its on-disk cache)."""
+    if n <= 128:
+        return _block_sum(a, lo, n)
+    los = np.empty(192, dtype=np.int64)
+    lens = np.empty(192, dtype=np.int64)
+    joins = np.empty(192, dtype=np.bool_)
+    partial = np.empty(64)
+    top, done = 1, 0
+    los[0], lens[0], joins[0] = lo, n, False
+    while top:
+        top -= 1
+        start, m = los[top], lens[top]
+        if m <= 128:
+            partial[done] = _block_sum(a, start, m)
+            done += 1
+            continue
+        if joins[top]:  # both halves are summed: add them, left + right
+            partial[done - 2] = partial[done - 2] + partial[done - 1]
+            done -= 1
+            continue
+        half = m // 2
+        half -= half % 8
+        los[top], lens[top], joins[top] = start, m, True
+        los[top + 1], lens[top + 1], joins[top + 1] = start + half, m - half, False
+        los[top + 2], lens[top + 2], joins[top + 2] = start, half, False
+        top += 3
+    return partial[0]
+
+
+@numba.njit(cache=True, nogil=True)
+def fused_step(
+    out,
+    kinds,
+    env_reward,
+    phi_eval,
+    phi_next,
+    action,
+    terminated,
+    truncated,
+    valid,
+    t,
+    sums,
+    done,
+    g,
+    mean,
+    var,
+    count,
+    frozen,
+    terms_given,
+    # the plan: the same objects every step
+    slots,
+    weights,
+    phi,
+    ok,
+    gammas,
+    tables,
+    table_len,
+    norm_mode,
+    norm_gamma,
+    epsilon,
+    norm_lo,
+    norm_hi,
+    norm_clip,
+    clip_lo,
+    clip_hi,
+    has_clip,
+):
+    """One batched pipeline step; returns ``(status, n_done, where, mean, var, count)``.
+
+    ``out`` is a fresh ``(2K + 3, N)`` block: rows ``0..K-1`` the term values (rows of kind
+    GIVEN filled by the caller), row ``K`` the weighted total, ``K + 1`` the reward, ``K + 2``
+    scratch, rows ``K + 3..2K + 2`` the episode sums (before the reset of the envs that ended).
+    ``phi`` (``(S, N)``) holds each shaping term's cached ``Φ(s_t)`` and becomes ``phi_next``;
+    ``ok`` says where it is valid, ``phi_eval`` gives ``Φ(s_t)`` where it is not.
+    ``status`` is OK, NONFINITE (the weighted total of env ``where`` is not finite), BAD_ACTION
+    (term row ``where`` has no table entry for an env's action) or STATS_OVERFLOW (the returned
+    statistics are the non-finite ones); on any status but OK nothing has been changed. With
+    ``terms_given`` the term rows and the total are taken as they are (the caller replaced
+    non-finite values). ``(mean, var, count)`` are the normalizer's statistics, returned updated.
+    """
+    k_terms = kinds.shape[0]
+    n = env_reward.shape[0]
+    raw = out[k_terms]
+    if not terms_given:
+        for k in range(k_terms):
+            kind = kinds[k]
+            row = out[k]
+            if kind == ENV_REWARD:
+                for i in range(n):
+                    row[i] = env_reward[i]
+            elif kind == SHAPING:
+                s = slots[k]
+                gamma = gammas[s]
+                for i in range(n):
+                    if valid[i] and not ok[s, i]:
+                        phi_t = phi_eval[s, i]
+                    else:
+                        phi_t = phi[s, i]
+                    row[i] = _shaping(phi_t, phi_next[s, i], terminated[i], gamma)
+            elif kind == ACTION_TABLE:
+                tb = slots[k]
+                size = table_len[tb]
+                for i in range(n):
+                    a = action[i]
+                    if a < 0 or a >= size:
+                        return BAD_ACTION, 0, k, mean, var, count
+                    row[i] = tables[tb, a]
+            for i in range(n):
+                if not valid[i]:
+                    row[i] = 0.0  # set, not multiply: terms may be NaN on autoreset steps
+        for i in range(n):
+            total = 0.0
+            for k in range(k_terms):
+                total += weights[k] * out[k, i]
+            raw[i] = total
+        for i in range(n):
+            if not math.isfinite(raw[i]):
+                return NONFINITE, 0, i, mean, var, count
+    reward = out[k_terms + 1]
+    if norm_mode == NO_NORM:
+        for i in range(n):
+            reward[i] = raw[i]
+    else:
+        gym = norm_mode == GYMNASIUM
+        moves = not (norm_mode == SB3 and frozen)  # SB3 training=False: G only zeroed
+        # the statistics' batch: the seen returns of the valid envs (every env for sb3)
+        seen = out[k_terms + 2]
+        m = 0
+        if moves:
+            for i in range(n):
+                if valid[i] or norm_mode == SB3:
+                    r = raw[i]
+                    seen[m] = _advance(g[i], r, terminated[i], truncated[i], norm_gamma, gym)[0]
+                    m += 1
+        if m and not frozen:
+            b_mean = pairwise_sum(seen, 0, m) / m
+            for j in range(m):
+                d = seen[j] - b_mean
+                seen[j] = d * d
+            b_var = pairwise_sum(seen, 0, m) / m
+            new = _combine(mean, var, count, b_mean, b_var * m, m)
+            if not (math.isfinite(new[0]) and math.isfinite(new[1])):
+                return STATS_OVERFLOW, 0, 0, new[0], new[1], new[2]
+            mean, var, count = new
+        for i in range(n):
+            if not moves:
+                if terminated[i] or truncated[i]:
+                    g[i] = 0.0
+            elif valid[i] or norm_mode == SB3:
+                g[i] = _advance(g[i], raw[i], terminated[i], truncated[i], norm_gamma, gym)[1]
+        scale = math.sqrt(var + epsilon)
+        for i in range(n):
+            r = raw[i] / scale
+            if norm_clip:
+                r = min(max(r, norm_lo), norm_hi)
+            if norm_mode == EPISODIC and not valid[i]:
+                r = 0.0
+            reward[i] = r
+    if has_clip:
+        for i in range(n):
+            reward[i] = min(max(reward[i], clip_lo), clip_hi)
+    n_done = 0
+    n_shaping = ok.shape[0]
+    for i in range(n):
+        ended = (terminated[i] or truncated[i]) and valid[i]
+        done[i] = ended
+        for k in range(k_terms):
+            total = sums[k, i] + out[k, i]
+            out[k_terms + 3 + k, i] = total
+            sums[k, i] = 0.0 if ended else total
+        for s in range(n_shaping):
+            phi[s, i] = phi_next[s, i]
+            ok[s, i] = not ended
+        if ended:
+            n_done += 1
+            t[i] = 0
+        elif valid[i]:
+            t[i] += 1
+        else:
+            t[i] = 0
+    return OK, n_done, 0, mean, var, count

@@ -1,0 +1,235 @@
+"""The fused batched step (one numba kernel per step) gives the NumPy path's numbers and errors."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+pytest.importorskip("numba")
+
+import rewardlab as rl
+from rewardlab.errors import (
+    EnvInterfaceError,
+    InvalidParameterError,
+    NonFiniteRewardError,
+    NonFiniteRewardWarning,
+    TermEvaluationError,
+)
+from rewardlab.pipeline import RewardPipeline
+from rewardlab.pipeline_numba import pairwise_sum
+from rewardlab.shaping.potentials import TimePotential
+from rewardlab.transition import InfoView
+
+
+def test_pairwise_sum_is_numpys_sum_bit_for_bit():
+    rng = np.random.default_rng(0)
+    for n in [*range(1, 140), 255, 256, 257, 300, 1000, 1029, 4096, 70001]:
+        x = rng.standard_normal(n) * 10.0 ** rng.uniform(-4, 4, n)
+        padded = np.concatenate([np.full(3, np.nan), x])
+        assert pairwise_sum(padded, 3, n) == np.add.reduce(x), n
+
+
+def cartpole_reward() -> rl.Reward:
+    """The benchmark's reward: every term has a kernel row (no Transition is built)."""
+    return rl.Reward(
+        {
+            "task": rl.terms.EnvReward(),
+            "shaping": rl.PotentialShaping(lambda o: -np.abs(o[..., 2]), gamma=0.99),
+            "effort": rl.terms.ActionCost(scale=0.01, costs=[1.0, 3.0]),
+        },
+        weights={"effort": 2.0},
+    )
+
+
+def mixed_reward() -> rl.Reward:
+    """Kernel rows (two shaping terms, one with Φ(s, t), a table) beside Transition terms."""
+    return rl.Reward(
+        {
+            "task": rl.terms.EnvReward(),
+            "shaping": rl.PotentialShaping(lambda o: -np.abs(o[..., 0] - 0.5), gamma=0.9),
+            "timed": rl.PotentialShaping(TimePotential(lambda o, t: o[..., 1] - 0.1 * t), 0.9),
+            "effort": rl.terms.ActionCost(scale=0.5, costs=[0.0, 1.0, 2.5]),
+            "alive": rl.terms.AliveBonus(0.01),
+            "fn": lambda tr: 0.5 * tr.next_obs[:, 0] * (tr.t + 1),
+        },
+        weights={"shaping": 3.0, "timed": -0.7, "fn": 0.25},
+    )
+
+
+def batches(seed: int, n: int, steps: int, autoreset: bool):
+    """Random steps with episode ends; ``valid`` False on the step after an end (NEXT_STEP)."""
+    rng = np.random.default_rng(seed)
+    obs = rng.standard_normal((n, 4))
+    pending = np.zeros(n, dtype=bool)
+    for _ in range(steps):
+        next_obs = rng.standard_normal((n, 4))
+        action = rng.integers(0, 2, size=n)
+        reward = rng.normal(1.0, 2.0, size=n)
+        terminated = rng.random(n) < 0.08
+        truncated = ~terminated & (rng.random(n) < 0.05)
+        valid = ~pending if autoreset and pending.any() else None
+        yield obs, action, next_obs, reward, terminated, truncated, valid
+        pending = terminated | truncated
+        obs = next_obs
+
+
+NORMALIZERS = [
+    lambda: None,
+    lambda: rl.ReturnScaling(0.9),
+    lambda: rl.ReturnScaling(0.9, semantics="gymnasium"),
+    lambda: rl.ReturnScaling(0.9, semantics="sb3", clip=0.5),
+    lambda: rl.ReturnScaling(0.99, clip=(-2.0, 3.0)),
+]
+
+
+def assert_same(a, b, rel=1e-12):
+    np.testing.assert_allclose(a.reward, b.reward, rtol=rel, atol=1e-13)
+    np.testing.assert_allclose(a.raw, b.raw, rtol=rel, atol=1e-13)
+    assert list(a.terms) == list(b.terms)
+    for name in a.terms:
+        np.testing.assert_array_equal(a.terms[name], b.terms[name])  # the terms: bit for bit
+    np.testing.assert_array_equal(a.done, b.done)
+    assert list(a.episode_terms) == list(b.episode_terms)
+    for name in a.episode_terms:
+        np.testing.assert_allclose(
+            a.episode_terms[name][a.done], b.episode_terms[name][b.done], rtol=rel
+        )
+
+
+@pytest.mark.parametrize("make_norm", NORMALIZERS)
+@pytest.mark.parametrize("make_reward", [cartpole_reward, mixed_reward])
+@pytest.mark.parametrize("n", [1, 5, 200])
+@pytest.mark.parametrize("autoreset", [True, False])
+def test_fused_step_equals_the_numpy_path(make_norm, make_reward, n, autoreset):
+    fused = RewardPipeline(make_reward(), normalize=make_norm(), clip=(-4.0, 4.0), engine="numba")
+    plain = RewardPipeline(make_reward(), normalize=make_norm(), clip=(-4.0, 4.0), engine="numpy")
+    fused.bind(n)
+    plain.bind(n)
+    assert fused._fused is not None and plain._fused is None
+    ended = 0
+    for k, (obs, action, next_obs, r, term, trunc, valid) in enumerate(
+        batches(n, n, 60, autoreset)
+    ):
+        if k == 40 and fused.normalizer is not None:  # evaluation: frozen statistics
+            fused.normalizer.freeze()
+            plain.normalizer.freeze()
+        info = InfoView({}, "vector", n)
+        a = fused.step(obs, action, next_obs, r, term, trunc, info, valid)
+        b = plain.step(obs, action, next_obs, r, term, trunc, info, valid)
+        assert_same(a, b)
+        ended += int(a.done.sum())
+    assert ended >= 3
+    np.testing.assert_array_equal(fused._t, plain._t)
+    np.testing.assert_allclose(fused._sums, plain._sums, rtol=1e-12)
+    if fused.normalizer is not None:
+        sa, sb = fused.normalizer.state_dict(), plain.normalizer.state_dict()
+        assert sa["stats"] == pytest.approx(sb["stats"], rel=1e-12)
+        assert sa["accumulator"] == pytest.approx(sb["accumulator"], rel=1e-12)
+
+
+def test_the_fused_path_is_taken_only_where_it_applies():
+    def pipe(normalize, engine="auto"):
+        p = RewardPipeline(cartpole_reward(), normalize=normalize, engine=engine)
+        p.bind(4)
+        return p._fused is not None
+
+    assert pipe(None) and pipe(rl.ReturnScaling(0.99))
+    assert not pipe(rl.ReturnScaling(0.99), engine="numpy")
+    assert not pipe(rl.ReturnScaling(0.99, accumulator_dtype="float32"))
+    assert not pipe(rl.RewardZScore())
+    with pytest.raises(InvalidParameterError, match="engine must be one of"):
+        RewardPipeline(cartpole_reward(), engine="jax")
+
+
+def test_actions_of_another_dtype_take_the_checked_lookup():
+    fused = RewardPipeline(cartpole_reward(), engine="numba")
+    plain = RewardPipeline(cartpole_reward(), engine="numpy")
+    fused.bind(3)
+    plain.bind(3)
+    z, f = np.zeros((3, 4)), np.zeros(3, dtype=bool)
+    info = InfoView({}, "vector", 3)
+    for action in (np.array([0, 1, 1], dtype=np.int32), np.array([1, 0, 1], dtype=np.int64)):
+        a = fused.step(z, action, z + 0.1, np.ones(3), f, f, info)
+        b = plain.step(z, action, z + 0.1, np.ones(3), f, f, info)
+        assert_same(a, b)
+        assert a.terms["effort"].tolist() == [-0.01 * (1.0, 3.0)[i] for i in action]
+
+
+@pytest.mark.parametrize("engine", ["numba", "numpy"])
+def test_an_action_outside_the_table_is_the_same_error(engine):
+    pipe = RewardPipeline(cartpole_reward(), normalize=rl.ReturnScaling(0.9), engine=engine)
+    pipe.bind(3)
+    z, f = np.zeros((3, 4)), np.zeros(3, dtype=bool)
+    with pytest.raises(EnvInterfaceError, match=r"term 'effort'.*action 2 of env 1 has no entry"):
+        pipe.step(z, np.array([0, 2, 1]), z, np.ones(3), f, f, InfoView({}, "vector", 3))
+    assert pipe.global_step == 0 and pipe.normalizer.num_envs in (None, 3)
+    assert pipe.normalizer.stats.count == pytest.approx(1e-4)  # nothing was updated
+
+
+def nan_reward(on_nonfinite: str) -> rl.Reward:
+    def spiky(tr):
+        return np.where(tr.t == 2, np.nan, 1.0)
+
+    return rl.Reward(
+        {"task": rl.terms.EnvReward(), "spiky": spiky, "shaping": cartpole_reward()["shaping"]},
+        on_nonfinite=on_nonfinite,
+    )
+
+
+@pytest.mark.parametrize("policy", ["zero", "warn"])
+def test_non_finite_values_are_replaced_alike(policy):
+    fused = RewardPipeline(nan_reward(policy), normalize=rl.ReturnScaling(0.9), engine="numba")
+    plain = RewardPipeline(nan_reward(policy), normalize=rl.ReturnScaling(0.9), engine="numpy")
+    fused.bind(4)
+    plain.bind(4)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", NonFiniteRewardWarning)
+        for obs, action, next_obs, r, term, trunc, valid in batches(7, 4, 12, True):
+            info = InfoView({}, "vector", 4)
+            a = fused.step(obs, action, next_obs, r, term, trunc, info, valid)
+            b = plain.step(obs, action, next_obs, r, term, trunc, info, valid)
+            assert_same(a, b)
+    assert fused.nonfinite_count == plain.nonfinite_count >= 1
+
+
+def test_a_non_finite_value_raises_the_same_error():
+    messages = []
+    for engine in ("numba", "numpy"):
+        pipe = RewardPipeline(nan_reward("raise"), engine=engine)
+        pipe.bind(2)
+        z, f = np.zeros((2, 4)), np.zeros(2, dtype=bool)
+        info = InfoView({}, "vector", 2)
+        pipe.step(z, np.zeros(2, dtype=np.int64), z, np.ones(2), f, f, info)
+        pipe.step(z, np.zeros(2, dtype=np.int64), z, np.ones(2), f, f, info)
+        with pytest.raises(NonFiniteRewardError) as err:
+            pipe.step(z, np.zeros(2, dtype=np.int64), z, np.ones(2), f, f, info)
+        messages.append(str(err.value))
+    assert messages[0] == messages[1]
+    assert "term 'spiky' returned nan for env 0 at step 2 (episode step 2)" in messages[0]
+
+
+def test_overflowing_statistics_raise_and_change_nothing():
+    pipe = RewardPipeline(cartpole_reward(), normalize=rl.ReturnScaling(0.9), engine="numba")
+    pipe.bind(2)
+    z, f = np.zeros((2, 4)), np.zeros(2, dtype=bool)
+    info = InfoView({}, "vector", 2)
+    pipe.step(z, np.zeros(2, dtype=np.int64), z, np.ones(2), f, f, info)
+    before = pipe.normalizer.state_dict()
+    with pytest.raises(NonFiniteRewardError, match="overflowed"):
+        pipe.step(z, np.zeros(2, dtype=np.int64), z, np.array([1e300, -1e300]), f, f, info)
+    assert pipe.normalizer.state_dict() == before
+    assert pipe._t.tolist() == [1, 1]
+
+
+def test_a_failing_potential_is_named_on_the_fused_path():
+    def bad(obs):
+        raise ValueError("boom")
+
+    reward = rl.Reward({"task": rl.terms.EnvReward(), "shaping": rl.PotentialShaping(bad, 0.9)})
+    pipe = RewardPipeline(reward, engine="numba")
+    pipe.bind(2)
+    z, f = np.zeros((2, 4)), np.zeros(2, dtype=bool)
+    with pytest.raises(TermEvaluationError, match=r"term 'shaping' \(potential .*\) raised"):
+        pipe.step(z, np.zeros(2), z, np.ones(2), f, f, InfoView({}, "vector", 2))
