@@ -38,6 +38,7 @@ Example:
 from __future__ import annotations
 
 import math
+import operator
 import warnings
 from collections.abc import Mapping
 from typing import Any
@@ -169,6 +170,7 @@ class RewardPipeline:
         if engine == "numba":
             require_extra("numba", "fast", "the reward pipeline's fused step (engine='numba')")
         self._fused: FusedStep | None = None
+        self.takes_plain_action = False
 
     @property
     def names(self) -> list[str]:
@@ -203,6 +205,8 @@ class RewardPipeline:
             else:
                 self._plan1.append((name, term, _GENERIC, None, w))
         self._plan1_needs_tr = any(entry[2] == _GENERIC for entry in self._plan1)
+        # step_single may then take a Discrete action as the plain int the env took
+        self.takes_plain_action = not self._plan1_needs_tr and not self._needs_prev
         self._sums = np.zeros((len(self.reward), num_envs))  # (K, N) per-episode term sums
         # step_single keeps env 0's sums as Python floats while it runs; step() folds them back
         self._sums1: list[float] | None = None
@@ -347,9 +351,10 @@ class RewardPipeline:
         """:meth:`step` for a pipeline bound to one env, on Python scalars (the fast path).
 
         ``obs``, ``action`` and ``next_obs`` are batched (leading axis of size 1); the rest are
-        the single env's plain values. Returns ``(reward, raw, terms, episode_terms)`` with the
-        term values as lists in :attr:`names` order; ``episode_terms`` is None unless the episode
-        ended. The steps, the formulas and the state are those of :meth:`step`.
+        the single env's plain values. Where :attr:`takes_plain_action` is True (no term needs
+        the Transition or the previous action), ``action`` may also be a plain ``int``. Returns
+        ``(reward, raw, terms, episode_terms)`` with the term values as lists in :attr:`names`
+        order; ``episode_terms`` is None unless the episode ended. The steps, the formulas and the state are those of :meth:`step`.
         """
         if self.num_envs != 1:
             raise EnvInterfaceError(
@@ -415,7 +420,7 @@ class RewardPipeline:
         sums = self._sums1
         if sums is None:
             sums = self._sums[:, 0].tolist()
-        sums = self._sums1 = [a + b for a, b in zip(sums, values, strict=True)]
+        sums = self._sums1 = list(map(operator.add, sums, values))
         self.global_step += 1
         if self._needs_prev:
             self._prev_action = np.array(action, dtype=np.float64, copy=True)
@@ -438,7 +443,7 @@ class RewardPipeline:
         """The batch of one transition that :meth:`step` would build for env 0."""
         return Transition(
             obs,
-            action,
+            action if type(action) is not int else np.array([action]),
             next_obs,
             np.array([env_reward], dtype=np.float64),
             TRUE1 if terminated else FALSE1,

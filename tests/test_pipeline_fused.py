@@ -233,3 +233,29 @@ def test_a_failing_potential_is_named_on_the_fused_path():
     z, f = np.zeros((2, 4)), np.zeros(2, dtype=bool)
     with pytest.raises(TermEvaluationError, match=r"term 'shaping' \(potential .*\) raised"):
         pipe.step(z, np.zeros(2), z, np.ones(2), f, f, InfoView({}, "vector", 2))
+
+
+def test_the_single_env_path_takes_a_plain_int_action():
+    """RewardEnv hands step_single a Discrete action as the int the env took when no term
+    needs the batch; the numbers are those of the batched action."""
+    plain = RewardPipeline(cartpole_reward(), normalize=rl.ReturnScaling(0.99))
+    batched = RewardPipeline(cartpole_reward(), normalize=rl.ReturnScaling(0.99))
+    plain.bind(1)
+    batched.bind(1)
+    assert plain.takes_plain_action
+    smooth = rl.Reward({"task": rl.terms.EnvReward(), "fn": lambda tr: tr.env_reward})
+    other = RewardPipeline(smooth)
+    other.bind(1)
+    assert not other.takes_plain_action
+    rng = np.random.default_rng(5)
+    obs = rng.standard_normal((1, 4))
+    for k in range(50):
+        a = int(rng.integers(0, 2))
+        next_obs = rng.standard_normal((1, 4))
+        term, trunc = k % 17 == 16, k % 23 == 22
+        got = plain.step_single(obs, a, next_obs, 1.0, term, trunc, {})
+        want = batched.step_single(obs, np.array([a]), next_obs, 1.0, term, trunc, {})
+        assert got == want
+        obs = next_obs
+    with pytest.raises(EnvInterfaceError, match="action 2 of env 0 has no entry"):
+        plain.step_single(obs, 2, obs, 1.0, False, False, {})

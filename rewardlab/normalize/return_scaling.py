@@ -25,6 +25,7 @@ from rewardlab.normalize.validate import (
     Clip,
     check_state_keys,
     parse_clip,
+    raise_nonfinite_stats,
     step_arrays,
 )
 
@@ -269,11 +270,6 @@ class ReturnScaling(StatsNormalizer):
         )
         self._commit(mean, var, count)
 
-    def _commit_one(self, x: float) -> None:
-        # The batch of one sample x: mean x, variance 0 (as np.mean / np.var give exactly).
-        mean, var, count = combine_moments(self._mean, self._var, self._count, x, 0.0, 1)
-        self._commit(mean, var, count)
-
     # --- the hot path --------------------------------------------------------------------------
     def normalize(
         self,
@@ -367,9 +363,14 @@ class ReturnScaling(StatsNormalizer):
             g[0] = 0.0 if (term or trunc) else float(g[0])
         elif ok or sem == "sb3":
             gym = sem == "gymnasium"
-            seen, carried = advance_return(float(g[0]), r, term, trunc, self._gamma, gym)
+            seen, carried = advance_return(g.item(), r, term, trunc, self._gamma, gym)
             if not self._frozen:
-                self._commit_one(seen)
+                # the batch of one sample: mean seen, variance 0 (as np.mean / np.var give
+                # exactly); _commit inlined, this is the single-env hot path
+                mean, var, count = combine_moments(self._mean, self._var, self._count, seen, 0.0, 1)
+                if not (math.isfinite(mean) and math.isfinite(var)):
+                    raise_nonfinite_stats(mean, var, "ReturnScaling.normalize")
+                self._set_stats(mean, var, count)
             g[0] = carried
         elif sem == "episodic":
             return 0.0

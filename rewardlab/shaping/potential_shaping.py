@@ -224,7 +224,7 @@ class PotentialShaping(Term):
         t_next = t if self._state_fn is not None else step_index1(t.item() + 1)
         phi_tp1 = self.evaluate(next_obs, t_next, 1)
         cache.values = phi_tp1
-        return shaping_reward(phi_t, phi_tp1.item(), terminated, self.gamma)
+        return shaping_reward1(phi_t, phi_tp1.item(), terminated, self.gamma)
 
     def _params(self) -> dict[str, Any]:
         return {"potential": self.potential, "gamma": self.gamma}

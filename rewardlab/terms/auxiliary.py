@@ -100,7 +100,7 @@ class ActionCost(Term):
         return np.add.reduce(a * a, axis=1) * -self.scale
 
     def cost_one(self, action: Any) -> float | None:
-        """The term for one env's batched discrete action ``(1,)``, as a Python float.
+        """The term for one env's discrete action (a plain ``int`` or batched ``(1,)``), a float.
 
         The single-env loop shape of the reward pipeline: the same table ``−scale·costs[a]``
         (the values of ``__call__``, as floats). Returns None where that shortcut does not apply
@@ -108,11 +108,14 @@ class ActionCost(Term):
         then evaluates the term on a :class:`~rewardlab.transition.Transition`, which checks
         the action and raises the error that names it.
         """
-        if self.costs is None or type(action) is not np.ndarray or action.shape != (1,):
+        if self.costs is None:
             return None
-        if action.dtype.kind not in "iu":
+        if type(action) is int:
+            a = action
+        elif type(action) is np.ndarray and action.shape == (1,) and action.dtype.kind in "iu":
+            a = action.item()
+        else:
             return None
-        a = action.item()
         if 0 <= a < len(self._neg_costs_list):
             return self._neg_costs_list[a]
         return None

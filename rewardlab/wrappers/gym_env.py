@@ -79,6 +79,7 @@ class RewardEnv(PipelineAccess, gym.Wrapper):
         )
         self.pipeline.bind(1)
         self._names = self.pipeline.names
+        self._plain_action = self.pipeline.takes_plain_action
         self._obs: Any = None
 
     def reset(
@@ -102,9 +103,16 @@ class RewardEnv(PipelineAccess, gym.Wrapper):
         truncated = bool(truncated)
         env_reward = float(env_reward)
         # the pipeline's single-env loop shape: the same arithmetic on Python scalars
+        batched: Any
+        if type(action) is np.ndarray:
+            batched = action[None]
+        elif type(action) is int and self._plain_action:  # a Discrete action: no batch needed
+            batched = action
+        else:
+            batched = batch1(action)
         reward, raw, values, episode = self.pipeline.step_single(
             self._obs,
-            action[None] if type(action) is np.ndarray else batch1(action),
+            batched,
             next_obs,
             env_reward,
             terminated,
