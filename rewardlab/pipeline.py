@@ -354,7 +354,8 @@ class RewardPipeline:
         the single env's plain values. Where :attr:`takes_plain_action` is True (no term needs
         the Transition or the previous action), ``action`` may also be a plain ``int``. Returns
         ``(reward, raw, terms, episode_terms)`` with the term values as lists in :attr:`names`
-        order; ``episode_terms`` is None unless the episode ended. The steps, the formulas and the state are those of :meth:`step`.
+        order; ``episode_terms`` is None unless the episode ended. The steps, the formulas and
+        the state are those of :meth:`step`.
         """
         if self.num_envs != 1:
             raise EnvInterfaceError(
