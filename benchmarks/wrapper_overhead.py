@@ -11,7 +11,9 @@ replays the same actions from the same seed, and all are warm (one untimed pass 
 Medians are reported with the overhead ratio ``time(wrapped) / time(raw) − 1``. Timing is not a
 test: these machines are shared and noisy.
 
-Run: python benchmarks/wrapper_overhead.py [--repeats 7] [--steps 20000]
+Prints a table of medians over ``--runs`` whole runs and every run's overhead.
+
+Run: python benchmarks/wrapper_overhead.py [--runs 3] [--repeats 7] [--steps 20000]
 """
 
 from __future__ import annotations
@@ -21,12 +23,15 @@ from timing import interleaved, medians, pin_threads, thread_line
 pin_threads(1)  # before numpy
 
 import argparse  # noqa: E402
+import os  # noqa: E402
+import statistics  # noqa: E402
 import warnings  # noqa: E402
 
 import gymnasium as gym  # noqa: E402
 import numpy as np  # noqa: E402
 
 import rewardlab as rl  # noqa: E402
+from rewardlab.pipeline import RewardPipeline  # noqa: E402
 
 
 def pole_angle_potential(obs):
@@ -77,36 +82,63 @@ def time_vector(envs: gym.vector.VectorEnv, actions: np.ndarray) -> None:
         step(a)
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=7)
-    parser.add_argument("--steps", type=int, default=20000, help="single-env steps per repeat")
-    args = parser.parse_args()
-    warnings.simplefilter("ignore")
-    kinds = ["raw", "rewardlab", "gymnasium NormalizeReward"]
-    rng = np.random.default_rng(0)
-    rows = []
+def one_run(repeats: int, steps_single: int, rng: np.random.Generator) -> dict:
+    """µs per env step call of every (setting, variant), medians of ``repeats`` interleaved."""
+    out = {}
     settings = [
-        ("single CartPole-v1", None, args.steps),
+        ("single CartPole-v1", None, steps_single),
         ("vector CartPole, 8 envs", 8, 4000),
         ("vector CartPole, 256 envs", 256, 1000),
     ]
     for label, n, steps in settings:
         if n is None:
             actions = rng.integers(0, 2, size=steps).tolist()
-            envs = {k: make_single(k) for k in kinds}
-            sides = {k: (lambda e=envs[k], a=actions: time_single(e, a)) for k in kinds}
+            envs = {k: make_single(k) for k in KINDS}
+            sides = {k: (lambda e=envs[k], a=actions: time_single(e, a)) for k in KINDS}
         else:
             actions = rng.integers(0, 2, size=(steps, n))
-            venvs = {k: make_vector(k, n) for k in kinds}
-            sides = {k: (lambda e=venvs[k], a=actions: time_vector(e, a)) for k in kinds}
-        med = medians(interleaved(sides, repeats=args.repeats, warmup=1))
-        for k in kinds:
-            rows.append((label, k, med[k] / steps, med[k] / med["raw"] - 1.0))
-    print(thread_line() + f"; warm; medians of {args.repeats} interleaved repeats")
+            venvs = {k: make_vector(k, n) for k in KINDS}
+            sides = {k: (lambda e=venvs[k], a=actions: time_vector(e, a)) for k in KINDS}
+        med = medians(interleaved(sides, repeats=repeats, warmup=1))
+        for k in KINDS:
+            out[(label, k)] = med[k] / steps * 1e6
+    return out
+
+
+KINDS = ["raw", "rewardlab", "gymnasium NormalizeReward"]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=int, default=3, help="whole runs; the table gives medians")
+    parser.add_argument("--repeats", type=int, default=7)
+    parser.add_argument("--steps", type=int, default=20000, help="single-env steps per repeat")
+    args = parser.parse_args()
+    warnings.simplefilter("ignore")
+    rng = np.random.default_rng(0)
+    fused = RewardPipeline(reward(), normalize=rl.ReturnScaling(0.99))
+    fused.bind(8)
+    path = "the fused numba kernel" if fused.uses_fused_step else "NumPy (numba not installed)"
+    runs, loads = [], []
+    for _ in range(args.runs):
+        loads.append(os.getloadavg()[0])
+        runs.append(one_run(args.repeats, args.steps, rng))
+    loads.append(os.getloadavg()[0])
+    print(thread_line() + f"; warm; {args.runs} runs of {args.repeats} interleaved repeats")
+    print(f"vector envs run {path}; load average (1 min) during the runs: "
+          + ", ".join(f"{x:.2f}" for x in loads))
     print(f"{'setting':28s} {'variant':28s} {'µs/step':>9s} {'steps/s':>10s} {'overhead':>9s}")
-    for label, k, t, over in rows:
-        print(f"{label:28s} {k:28s} {t * 1e6:9.2f} {1 / t:10.0f} {over:+9.1%}")
+    labels = list(dict.fromkeys(label for label, _ in runs[0]))
+    for label in labels:
+        raw = statistics.median(r[(label, "raw")] for r in runs)
+        for k in KINDS:
+            t = statistics.median(r[(label, k)] for r in runs)
+            print(f"{label:28s} {k:28s} {t:9.2f} {1e6 / t:10.0f} {t / raw - 1:+9.1%}")
+    print("per run, overhead over raw (wrapped / raw − 1):")
+    for label in labels:
+        for k in KINDS[1:]:
+            per = [r[(label, k)] / r[(label, "raw")] - 1 for r in runs]
+            print(f"  {label:28s} {k:28s} " + ", ".join(f"{x:+.1%}" for x in per))
 
 
 if __name__ == "__main__":

@@ -177,6 +177,11 @@ class RewardPipeline:
         """The term names, in the order of every per-term list and matrix row."""
         return list(self._names)
 
+    @property
+    def uses_fused_step(self) -> bool:
+        """Whether :meth:`step` runs the fused numba kernel (see ``engine``; after :meth:`bind`)."""
+        return self._fused is not None
+
     def bind(self, num_envs: int) -> None:
         """Allocate per-env state for ``num_envs`` envs and start fresh episodes in all of them."""
         if not isinstance(num_envs, int) or num_envs < 1:

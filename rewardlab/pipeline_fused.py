@@ -126,8 +126,8 @@ class FusedStep:
         self._no_g = np.zeros(1)
         self._names = [name for name, _, _ in plan]
         self._all_true = np.ones(n, dtype=bool)
-        # out: K term rows, the total, the reward, scratch, then K rows of episode sums
-        self._out_shape = (2 * k_terms + 3, n)
+        # out: K term rows, the total, the reward, 2 scratch rows, then K rows of episode sums
+        self._out_shape = (2 * k_terms + 4, n)
         self._n_shape = (n,)
         self._norm = normalizer if isinstance(normalizer, ReturnScaling) else None
         nc: tuple[bool, float, float] = (False, 0.0, 0.0)
@@ -243,7 +243,7 @@ class FusedStep:
                 cache.all_ok = True
         k_terms = self._k_terms
         names = self._names
-        episode = dict(zip(names, out[k_terms + 3 :], strict=True)) if n_done else {}
+        episode = dict(zip(names, out[k_terms + 4 :], strict=True)) if n_done else {}
         return out[k_terms + 1], out[k_terms], dict(zip(names, out, strict=False)), done, episode
 
     def _recover(

@@ -103,7 +103,7 @@ def pairwise_sum(a, lo, n):
     return partial[0]
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True)
 def fused_step(
     out,
     kinds,
@@ -143,9 +143,10 @@ def fused_step(
 ):
     """One batched pipeline step; returns ``(status, n_done, where, mean, var, count)``.
 
-    ``out`` is a fresh ``(2K + 3, N)`` block: rows ``0..K-1`` the term values (rows of kind
+    ``out`` is a fresh ``(2K + 4, N)`` block: rows ``0..K-1`` the term values (rows of kind
     GIVEN filled by the caller), row ``K`` the weighted total, ``K + 1`` the reward, ``K + 2``
-    scratch, rows ``K + 3..2K + 2`` the episode sums (before the reset of the envs that ended).
+    and ``K + 3`` scratch, rows ``K + 4..2K + 3`` the episode sums (before the reset of the
+    envs that ended).
     ``phi`` (``(S, N)``) holds each shaping term's cached ``Φ(s_t)`` and becomes ``phi_next``;
     ``ok`` says where it is valid, ``phi_eval`` gives ``Φ(s_t)`` where it is not.
     ``status`` is OK, NONFINITE (the weighted total of env ``where`` is not finite), BAD_ACTION
@@ -163,15 +164,15 @@ def fused_step(
             row = out[k]
             if kind == ENV_REWARD:
                 for i in range(n):
-                    row[i] = env_reward[i]
+                    row[i] = env_reward[i] if valid[i] else 0.0
             elif kind == SHAPING:
                 s = slots[k]
                 gamma = gammas[s]
                 for i in range(n):
-                    if valid[i] and not ok[s, i]:
-                        phi_t = phi_eval[s, i]
-                    else:
-                        phi_t = phi[s, i]
+                    if not valid[i]:
+                        row[i] = 0.0  # no transition: no shaping (the potentials may be NaN)
+                        continue
+                    phi_t = phi[s, i] if ok[s, i] else phi_eval[s, i]
                     row[i] = _shaping(phi_t, phi_next[s, i], terminated[i], gamma)
             elif kind == ACTION_TABLE:
                 tb = slots[k]
@@ -180,18 +181,18 @@ def fused_step(
                     a = action[i]
                     if a < 0 or a >= size:
                         return BAD_ACTION, 0, k, mean, var, count
-                    row[i] = tables[tb, a]
-            for i in range(n):
-                if not valid[i]:
-                    row[i] = 0.0  # set, not multiply: terms may be NaN on autoreset steps
+                    row[i] = tables[tb, a] if valid[i] else 0.0
+            else:
+                for i in range(n):
+                    if not valid[i]:
+                        row[i] = 0.0  # set, not multiply: terms may be NaN on autoreset steps
         for i in range(n):
             total = 0.0
             for k in range(k_terms):
                 total += weights[k] * out[k, i]
-            raw[i] = total
-        for i in range(n):
-            if not math.isfinite(raw[i]):
+            if not math.isfinite(total):
                 return NONFINITE, 0, i, mean, var, count
+            raw[i] = total
     reward = out[k_terms + 1]
     if norm_mode == NO_NORM:
         for i in range(n):
@@ -201,12 +202,15 @@ def fused_step(
         moves = not (norm_mode == SB3 and frozen)  # SB3 training=False: G only zeroed
         # the statistics' batch: the seen returns of the valid envs (every env for sb3)
         seen = out[k_terms + 2]
+        carried = out[k_terms + 3]
         m = 0
         if moves:
             for i in range(n):
                 if valid[i] or norm_mode == SB3:
                     r = raw[i]
-                    seen[m] = _advance(g[i], r, terminated[i], truncated[i], norm_gamma, gym)[0]
+                    adv = _advance(g[i], r, terminated[i], truncated[i], norm_gamma, gym)
+                    seen[m] = adv[0]
+                    carried[i] = adv[1]
                     m += 1
         if m and not frozen:
             b_mean = pairwise_sum(seen, 0, m) / m
@@ -223,7 +227,7 @@ def fused_step(
                 if terminated[i] or truncated[i]:
                     g[i] = 0.0
             elif valid[i] or norm_mode == SB3:
-                g[i] = _advance(g[i], raw[i], terminated[i], truncated[i], norm_gamma, gym)[1]
+                g[i] = carried[i]
         scale = math.sqrt(var + epsilon)
         for i in range(n):
             r = raw[i] / scale
@@ -242,7 +246,7 @@ def fused_step(
         done[i] = ended
         for k in range(k_terms):
             total = sums[k, i] + out[k, i]
-            out[k_terms + 3 + k, i] = total
+            out[k_terms + 4 + k, i] = total
             sums[k, i] = 0.0 if ended else total
         for s in range(n_shaping):
             phi[s, i] = phi_next[s, i]
