@@ -218,9 +218,7 @@ class FusedStep:
                 phi_next, phi_eval = np.stack(phis), np.stack(evals)
         norm = self._norm
         if norm is not None:
-            g = norm.accumulator_buffer(t.shape[0])
-            mean, var, count = norm.moments
-            frozen = norm.frozen
+            g, mean, var, count, frozen = norm.kernel_state(t.shape[0])
         else:
             g, mean, var, count, frozen = self._no_g, 0.0, 1.0, 1.0, False
         done = np.empty(self._n_shape, dtype=bool)

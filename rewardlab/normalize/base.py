@@ -52,15 +52,12 @@ class StatsNormalizer:
         """``√(σ² + ε)``, the current divisor."""
         return self._scale
 
-    @property
-    def moments(self) -> tuple[float, float, float]:
-        """``(μ, σ², n)`` as plain floats (what :attr:`stats` holds, without building it)."""
-        return self._mean, self._var, self._count
-
     def commit_stats(self, mean: float, var: float, count: float) -> None:
         """Adopt statistics updated outside this object (the reward pipeline's fused kernel,
         which applies this class's formulas); refuses non-finite ones and changes nothing then."""
-        self._commit(mean, var, count)
+        if not (math.isfinite(mean) and math.isfinite(var)):
+            raise_nonfinite_stats(mean, var, f"{type(self).__name__}.normalize")
+        self._set_stats(mean, var, count)
 
     @property
     def frozen(self) -> bool:

@@ -338,6 +338,11 @@ class ReturnScaling(StatsNormalizer):
             )
         return g
 
+    def kernel_state(self, n: int) -> tuple[np.ndarray, float, float, float, bool]:
+        """``(G, μ, σ², count, frozen)`` in one call, for the reward pipeline's fused kernel: the
+        live accumulator (:meth:`accumulator_buffer`), the statistics and the freeze flag."""
+        return self.accumulator_buffer(n), self._mean, self._var, self._count, self._frozen
+
     def step_one(
         self, reward: float, terminated: bool, truncated: bool, valid: bool = True
     ) -> float:
