@@ -118,7 +118,8 @@ def main() -> None:
     rng = np.random.default_rng(0)
     fused = RewardPipeline(reward(), normalize=rl.ReturnScaling(0.99))
     fused.bind(8)
-    path = "the fused numba kernel" if fused.uses_fused_step else "NumPy (numba not installed)"
+    # getattr: the script also times checkouts from before the fused step (A/B)
+    path = "the fused numba kernel" if getattr(fused, "uses_fused_step", False) else "NumPy"
     runs, loads = [], []
     for _ in range(args.runs):
         loads.append(os.getloadavg()[0])

@@ -5,7 +5,10 @@ Gymnasium ``VectorEnv``, SB3 ``VecEnv``). Wrappers only move data in and out of
 :meth:`RewardPipeline.step` (a batch of ``N`` envs, NumPy arrays) or, for a single env,
 :meth:`RewardPipeline.step_single` (the same steps on Python scalars: two loop shapes over one
 definition of each formula — the terms, :func:`~rewardlab.shaping.shaping_reward`, the
-normalizer's update — with the same state, so both give the same numbers; tested).
+normalizer's update — with the same state, so both give the same numbers; tested). With numba
+installed (extra ``fast``), :meth:`RewardPipeline.step` runs the batch as one compiled kernel
+call (:mod:`rewardlab.pipeline_fused`: steps 2–6 below for the built-in terms and
+:class:`~rewardlab.ReturnScaling`, on the same scalar formulas; ``engine="numpy"`` opts out).
 
 Per step and env, in order:
 
@@ -170,6 +173,7 @@ class RewardPipeline:
         if engine == "numba":
             require_extra("numba", "fast", "the reward pipeline's fused step (engine='numba')")
         self._fused: FusedStep | None = None
+        self._fuse = False
         self.takes_plain_action = False
 
     @property
@@ -179,8 +183,22 @@ class RewardPipeline:
 
     @property
     def uses_fused_step(self) -> bool:
-        """Whether :meth:`step` runs the fused numba kernel (see ``engine``; after :meth:`bind`)."""
+        """Whether :meth:`step` runs the fused numba kernel (see ``engine``; after :meth:`bind`).
+
+        The kernel is set up on the first :meth:`step` (or here), not at :meth:`bind`: a single
+        env's wrapper, which calls :meth:`step_single` only, never imports numba.
+        """
+        if self._fused is None and self._fuse:
+            self._build_fused()
         return self._fused is not None
+
+    def _build_fused(self) -> FusedStep | None:
+        self._fuse = False  # decided once per bind
+        if not _has_numba():
+            return None
+        plan = [(name, term, shaping and shaping[1]) for name, term, shaping, _ in self._plan]
+        self._fused = FusedStep(plan, self._weights, self.normalizer, self.clip, self.num_envs)
+        return self._fused
 
     def bind(self, num_envs: int) -> None:
         """Allocate per-env state for ``num_envs`` envs and start fresh episodes in all of them."""
@@ -217,9 +235,7 @@ class RewardPipeline:
         self._sums1: list[float] | None = None
         self._all_true = np.ones(num_envs, dtype=bool)
         self._fused = None
-        if self.engine != "numpy" and fusable(self.normalizer) and _has_numba():
-            plan = [(name, term, shaping and shaping[1]) for name, term, shaping, _ in self._plan]
-            self._fused = FusedStep(plan, self._weights, self.normalizer, self.clip, num_envs)
+        self._fuse = self.engine != "numpy" and fusable(self.normalizer)
 
     def reset(self, mask: np.ndarray | None = None, *, returns: bool = False) -> None:
         """Start new episodes in the envs of ``mask`` (all envs if None).
@@ -278,12 +294,15 @@ class RewardPipeline:
                 f"{n} envs."
             )
         all_valid = valid is None
-        if self._fused is not None:
+        fused_step = self._fused
+        if fused_step is None and self._fuse:
+            fused_step = self._build_fused()
+        if fused_step is not None:
             if not self._t.flags.writeable:  # step_single's read-only view: the kernel writes t
                 self._t = self._t.copy()
             if self._sums1 is not None:
                 self._fold_sums1()
-            fused = self._fused.step(
+            fused = fused_step.step(
                 obs, action, next_obs, env_reward, terminated, truncated, infos, valid,
                 self._t, self._sums, self._prev_action, self._handle_nonfinite,
             )  # fmt: skip

@@ -107,7 +107,7 @@ def test_fused_step_equals_the_numpy_path(make_norm, make_reward, n, autoreset):
     plain = RewardPipeline(make_reward(), normalize=make_norm(), clip=(-4.0, 4.0), engine="numpy")
     fused.bind(n)
     plain.bind(n)
-    assert fused._fused is not None and plain._fused is None
+    assert fused.uses_fused_step and not plain.uses_fused_step
     ended = 0
     for k, (obs, action, next_obs, r, term, trunc, valid) in enumerate(
         batches(n, n, 60, autoreset)
@@ -133,7 +133,7 @@ def test_the_fused_path_is_taken_only_where_it_applies():
     def pipe(normalize, engine="auto"):
         p = RewardPipeline(cartpole_reward(), normalize=normalize, engine=engine)
         p.bind(4)
-        return p._fused is not None
+        return p.uses_fused_step
 
     assert pipe(None) and pipe(rl.ReturnScaling(0.99))
     assert not pipe(rl.ReturnScaling(0.99), engine="numpy")
@@ -259,3 +259,24 @@ def test_the_single_env_path_takes_a_plain_int_action():
         obs = next_obs
     with pytest.raises(EnvInterfaceError, match="action 2 of env 0 has no entry"):
         plain.step_single(obs, 2, obs, 1.0, False, False, {})
+
+
+def test_a_single_env_wrapper_never_imports_numba():
+    """RewardEnv runs step_single only: the fused step is set up on the first step(), so a
+    single env pays no numba import."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, gymnasium as gym, numpy as np, rewardlab as rl\n"
+        "r = rl.Reward({'task': rl.terms.EnvReward(),"
+        " 's': rl.PotentialShaping(lambda o: -np.abs(o[..., 2]), 0.99)})\n"
+        "env = rl.wrap(gym.make('CartPole-v1'), r, normalize=rl.ReturnScaling(0.99), lint=False)\n"
+        "env.reset(seed=0)\n"
+        "for _ in range(30):\n"
+        "    _, _, te, tr, _ = env.step(0)\n"
+        "    if te or tr: env.reset()\n"
+        "print('numba' in sys.modules)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
