@@ -280,3 +280,32 @@ def test_a_single_env_wrapper_never_imports_numba():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_rl_wrap_takes_the_engine_and_both_give_the_same_numbers():
+    import gymnasium as gym
+
+    def make(engine):
+        envs = gym.make_vec("CartPole-v1", num_envs=3, vectorization_mode="vector_entry_point")
+        wrapped = rl.wrap(
+            envs, cartpole_reward(), normalize=rl.ReturnScaling(0.99), lint=False, engine=engine
+        )
+        wrapped.reset(seed=4)
+        return wrapped
+
+    fused, plain = make("auto"), make("numpy")
+    assert fused.pipeline.uses_fused_step and not plain.pipeline.uses_fused_step
+    actions = np.random.default_rng(4).integers(0, 2, size=(80, 3))
+    ends = 0
+    for a in actions:
+        _, r1, te1, tr1, i1 = fused.step(a)
+        _, r2, te2, tr2, i2 = plain.step(a)
+        np.testing.assert_allclose(r1, r2, rtol=1e-12)
+        np.testing.assert_allclose(i1["reward_raw"], i2["reward_raw"], rtol=1e-12)
+        np.testing.assert_array_equal(te1 | tr1, te2 | tr2)
+        if "episode_reward_terms" in i1:
+            ends += 1
+            for name, v in i1["episode_reward_terms"].items():
+                m = i1["_episode_reward_terms"]
+                np.testing.assert_allclose(v[m], i2["episode_reward_terms"][name][m], rtol=1e-12)
+    assert ends >= 2

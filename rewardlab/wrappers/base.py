@@ -31,9 +31,10 @@ def build_pipeline(
     learner_gamma: float | None,
     lint: bool,
     obs_has_prev_action: bool,
+    engine: str = "auto",
 ) -> RewardPipeline:
     """Build the pipeline and, unless ``lint`` is False, warn once with the linter's findings."""
-    pipeline = RewardPipeline(reward, normalize=normalize, clip=clip)
+    pipeline = RewardPipeline(reward, normalize=normalize, clip=clip, engine=engine)
     if lint:
         from rewardlab.lint import lint as run_lint
 

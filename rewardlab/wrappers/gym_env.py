@@ -53,6 +53,8 @@ class RewardEnv(PipelineAccess, gym.Wrapper):
         learner_gamma: the learner's discount, for the linter.
         lint: run the linter and warn once with its findings (default True).
         obs_has_prev_action: tell the linter that the observation contains the previous action.
+        engine: ``"auto"``, ``"numba"`` or ``"numpy"``: how batched steps are computed
+            (:class:`~rewardlab.pipeline.RewardPipeline`); a single env runs ``step_single``.
     """
 
     def __init__(
@@ -65,6 +67,7 @@ class RewardEnv(PipelineAccess, gym.Wrapper):
         learner_gamma: float | None = None,
         lint: bool = True,
         obs_has_prev_action: bool | None = None,
+        engine: str = "auto",
     ) -> None:
         super().__init__(env)
         if obs_has_prev_action is None:
@@ -76,6 +79,7 @@ class RewardEnv(PipelineAccess, gym.Wrapper):
             learner_gamma=learner_gamma,
             lint=lint,
             obs_has_prev_action=obs_has_prev_action,
+            engine=engine,
         )
         self.pipeline.bind(1)
         self._names = self.pipeline.names

@@ -51,6 +51,7 @@ class RewardVecEnv(PipelineAccess, VecEnvWrapper):
         learner_gamma: float | None = None,
         lint: bool = True,
         obs_has_prev_action: bool = False,
+        engine: str = "auto",
     ) -> None:
         super().__init__(venv)
         self.pipeline = build_pipeline(
@@ -60,6 +61,7 @@ class RewardVecEnv(PipelineAccess, VecEnvWrapper):
             learner_gamma=learner_gamma,
             lint=lint,
             obs_has_prev_action=obs_has_prev_action,
+            engine=engine,
         )
         self.pipeline.bind(self.num_envs)
         self._obs: Any = None

@@ -83,6 +83,7 @@ class VectorRewardEnv(PipelineAccess, gym.vector.VectorWrapper):
         learner_gamma: float | None = None,
         lint: bool = True,
         obs_has_prev_action: bool = False,
+        engine: str = "auto",
     ) -> None:
         super().__init__(env)
         self.mode = autoreset_mode(env)
@@ -93,6 +94,7 @@ class VectorRewardEnv(PipelineAccess, gym.vector.VectorWrapper):
             learner_gamma=learner_gamma,
             lint=lint,
             obs_has_prev_action=obs_has_prev_action,
+            engine=engine,
         )
         self.pipeline.bind(self.num_envs)
         self._obs: Any = None

@@ -23,6 +23,7 @@ def wrap(
     learner_gamma: float | None = None,
     lint: bool = True,
     obs_has_prev_action: bool | None = None,
+    engine: str = "auto",
 ) -> Any:
     """Wrap ``env`` so that it returns ``reward`` (normalized, then clipped) instead of its own.
 
@@ -43,6 +44,9 @@ def wrap(
             warnings and errors. Pass False to silence.
         obs_has_prev_action: whether the observation contains the previous action (detected for
             :class:`~rewardlab.wrappers.PreviousActionObservation` on single envs).
+        engine: how a vector env's batch is computed (``RewardPipeline(engine=...)``):
+            ``"auto"`` (the fused numba kernel when numba is installed), ``"numba"`` or
+            ``"numpy"`` (skips numba's one-off import and kernel load, ~1 s, for short runs).
 
     Example:
         >>> import gymnasium as gym
@@ -56,7 +60,9 @@ def wrap(
         raise InvalidParameterError(
             f"rl.wrap: reward must be an rl.Reward, got {type(reward).__name__} ({reward!r})."
         )
-    kwargs = dict(normalize=normalize, clip=clip, learner_gamma=learner_gamma, lint=lint)
+    kwargs = dict(
+        normalize=normalize, clip=clip, learner_gamma=learner_gamma, lint=lint, engine=engine
+    )
     if isinstance(env, VectorEnv):
         from rewardlab.wrappers.vector_env import VectorRewardEnv
 
