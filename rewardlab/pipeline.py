@@ -5,7 +5,10 @@ Gymnasium ``VectorEnv``, SB3 ``VecEnv``). Wrappers only move data in and out of
 :meth:`RewardPipeline.step` (a batch of ``N`` envs, NumPy arrays) or, for a single env,
 :meth:`RewardPipeline.step_single` (the same steps on Python scalars: two loop shapes over one
 definition of each formula — the terms, :func:`~rewardlab.shaping.shaping_reward`, the
-normalizer's update — with the same state, so both give the same numbers; tested).
+normalizer's update — with the same state, so both give the same numbers; tested). With numba
+installed (extra ``fast``), :meth:`RewardPipeline.step` runs the batch as one compiled kernel
+call (:mod:`rewardlab.pipeline_fused`: steps 2–6 below for the built-in terms and
+:class:`~rewardlab.ReturnScaling`, on the same scalar formulas; ``engine="numpy"`` opts out).
 
 Per step and env, in order:
 
@@ -38,6 +41,7 @@ Example:
 from __future__ import annotations
 
 import math
+import operator
 import warnings
 from collections.abc import Mapping
 from typing import Any
@@ -51,8 +55,10 @@ from rewardlab.errors import (
     NonFiniteRewardError,
     NonFiniteRewardWarning,
     TermShapeError,
+    require_extra,
 )
 from rewardlab.normalize import Normalizer, ReturnScaling, RewardZScore
+from rewardlab.pipeline_fused import FusedStep, fusable
 from rewardlab.reward import Reward, report_term_failure
 from rewardlab.shaping.potential_shaping import PotentialCache, PotentialShaping
 from rewardlab.terms.auxiliary import ActionCost
@@ -67,7 +73,10 @@ from rewardlab.transition import (
     step_index1,
 )
 
-__all__ = ["RewardPipeline", "StepOutput"]
+__all__ = ["ENGINES", "RewardPipeline", "StepOutput"]
+
+#: Accepted values of ``RewardPipeline(engine=...)``.
+ENGINES = ("auto", "numba", "numpy")
 
 # how step_single evaluates a term (see RewardPipeline.bind)
 _GENERIC, _ENV_REWARD, _SHAPING, _ACTION_TABLE = 0, 1, 2, 3
@@ -112,6 +121,11 @@ class RewardPipeline:
         clip: optional ``(low, high)``; applied last. Clipping saturates: values beyond a bound
             lose their ordering, and clipping after shaping breaks the invariance guarantee (the
             linter says so).
+        engine: how :meth:`step` runs a batch: ``"auto"`` (default: the fused numba kernel of
+            :mod:`rewardlab.pipeline_fused` when numba is installed and the normalizer is None or
+            a float64 :class:`~rewardlab.ReturnScaling`, else NumPy), ``"numba"`` (the same, but
+            numba must be installed: extra ``fast``) or ``"numpy"``. Same numbers either way
+            (to rounding; tested).
     """
 
     def __init__(
@@ -120,7 +134,12 @@ class RewardPipeline:
         *,
         normalize: Normalizer | None = None,
         clip: tuple[float, float] | None = None,
+        engine: str = "auto",
     ) -> None:
+        if engine not in ENGINES:
+            raise InvalidParameterError(
+                f"RewardPipeline: engine must be one of {ENGINES}, got {engine!r}."
+            )
         if not isinstance(reward, Reward):
             raise InvalidParameterError(
                 f"expected an rl.Reward, got {type(reward).__name__} ({reward!r}). Build one with "
@@ -150,11 +169,36 @@ class RewardPipeline:
         self.num_envs = 0
         self.global_step = 0
         self.nonfinite_count = 0
+        self.engine = engine
+        if engine == "numba":
+            require_extra("numba", "fast", "the reward pipeline's fused step (engine='numba')")
+        self._fused: FusedStep | None = None
+        self._fuse = False
+        self.takes_plain_action = False
 
     @property
     def names(self) -> list[str]:
         """The term names, in the order of every per-term list and matrix row."""
         return list(self._names)
+
+    @property
+    def uses_fused_step(self) -> bool:
+        """Whether :meth:`step` runs the fused numba kernel (see ``engine``; after :meth:`bind`).
+
+        The kernel is set up on the first :meth:`step` (or here), not at :meth:`bind`: a single
+        env's wrapper, which calls :meth:`step_single` only, never imports numba.
+        """
+        if self._fused is None and self._fuse:
+            self._build_fused()
+        return self._fused is not None
+
+    def _build_fused(self) -> FusedStep | None:
+        self._fuse = False  # decided once per bind
+        if not _has_numba():
+            return None
+        plan = [(name, term, shaping and shaping[1]) for name, term, shaping, _ in self._plan]
+        self._fused = FusedStep(plan, self._weights, self.normalizer, self.clip, self.num_envs)
+        return self._fused
 
     def bind(self, num_envs: int) -> None:
         """Allocate per-env state for ``num_envs`` envs and start fresh episodes in all of them."""
@@ -184,10 +228,14 @@ class RewardPipeline:
             else:
                 self._plan1.append((name, term, _GENERIC, None, w))
         self._plan1_needs_tr = any(entry[2] == _GENERIC for entry in self._plan1)
+        # step_single may then take a Discrete action as the plain int the env took
+        self.takes_plain_action = not self._plan1_needs_tr and not self._needs_prev
         self._sums = np.zeros((len(self.reward), num_envs))  # (K, N) per-episode term sums
         # step_single keeps env 0's sums as Python floats while it runs; step() folds them back
         self._sums1: list[float] | None = None
         self._all_true = np.ones(num_envs, dtype=bool)
+        self._fused = None
+        self._fuse = self.engine != "numpy" and fusable(self.normalizer)
 
     def reset(self, mask: np.ndarray | None = None, *, returns: bool = False) -> None:
         """Start new episodes in the envs of ``mask`` (all envs if None).
@@ -246,6 +294,22 @@ class RewardPipeline:
                 f"{n} envs."
             )
         all_valid = valid is None
+        fused_step = self._fused
+        if fused_step is None and self._fuse:
+            fused_step = self._build_fused()
+        if fused_step is not None:
+            if not self._t.flags.writeable:  # step_single's read-only view: the kernel writes t
+                self._t = self._t.copy()
+            if self._sums1 is not None:
+                self._fold_sums1()
+            fused = fused_step.step(
+                obs, action, next_obs, env_reward, terminated, truncated, infos, valid,
+                self._t, self._sums, self._prev_action, self._handle_nonfinite,
+            )  # fmt: skip
+            self.global_step += 1
+            if self._needs_prev:
+                self._prev_action = np.array(action, dtype=np.float64, copy=True)
+            return StepOutput(*fused)
         if valid is None:
             valid = self._all_true
         done = terminated | truncated
@@ -269,7 +333,7 @@ class RewardPipeline:
         raw, matrix = self.reward.evaluate_matrix(tr, self._compute)
         # NaN and ±inf in any term propagate into the weighted total
         if np.count_nonzero(np.isfinite(raw)) != n:
-            raw, matrix = self._handle_nonfinite(raw, matrix, tr)
+            raw, matrix = self._handle_nonfinite(raw, matrix, tr.t)
         reward = raw
         own = self._own_norm
         if own is not None:
@@ -311,9 +375,11 @@ class RewardPipeline:
         """:meth:`step` for a pipeline bound to one env, on Python scalars (the fast path).
 
         ``obs``, ``action`` and ``next_obs`` are batched (leading axis of size 1); the rest are
-        the single env's plain values. Returns ``(reward, raw, terms, episode_terms)`` with the
-        term values as lists in :attr:`names` order; ``episode_terms`` is None unless the episode
-        ended. The steps, the formulas and the state are those of :meth:`step`.
+        the single env's plain values. Where :attr:`takes_plain_action` is True (no term needs
+        the Transition or the previous action), ``action`` may also be a plain ``int``. Returns
+        ``(reward, raw, terms, episode_terms)`` with the term values as lists in :attr:`names`
+        order; ``episode_terms`` is None unless the episode ended. The steps, the formulas and
+        the state are those of :meth:`step`.
         """
         if self.num_envs != 1:
             raise EnvInterfaceError(
@@ -359,7 +425,7 @@ class RewardPipeline:
             if tr is None:
                 tr = self._transition1(*args)
             raw_a, matrix = self._handle_nonfinite(
-                np.array([raw]), np.array(values).reshape(-1, 1), tr
+                np.array([raw]), np.array(values).reshape(-1, 1), tr.t
             )
             raw, values = raw_a.item(), matrix[:, 0].tolist()
         own = self._own_norm
@@ -379,7 +445,7 @@ class RewardPipeline:
         sums = self._sums1
         if sums is None:
             sums = self._sums[:, 0].tolist()
-        sums = self._sums1 = [a + b for a, b in zip(sums, values, strict=True)]
+        sums = self._sums1 = list(map(operator.add, sums, values))
         self.global_step += 1
         if self._needs_prev:
             self._prev_action = np.array(action, dtype=np.float64, copy=True)
@@ -402,7 +468,7 @@ class RewardPipeline:
         """The batch of one transition that :meth:`step` would build for env 0."""
         return Transition(
             obs,
-            action,
+            action if type(action) is not int else np.array([action]),
             next_obs,
             np.array([env_reward], dtype=np.float64),
             TRUE1 if terminated else FALSE1,
@@ -442,7 +508,7 @@ class RewardPipeline:
         return out
 
     def _handle_nonfinite(
-        self, raw: np.ndarray, matrix: np.ndarray, tr: Transition
+        self, raw: np.ndarray, matrix: np.ndarray, t: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
         policy = self.reward.on_nonfinite
         finite = np.isfinite(matrix)
@@ -456,7 +522,7 @@ class RewardPipeline:
             value = float(raw[i])
         where = (
             f"term {name!r} returned {value!r} for env {i} at step {self.global_step} "
-            f"(episode step {int(tr.t[i])})"
+            f"(episode step {int(t[i])})"
         )
         if name in self._shaping:
             where += (
@@ -474,3 +540,11 @@ class RewardPipeline:
         matrix = np.where(finite, matrix, 0.0)
         wvec = np.array([self.reward.weights[k] for k in self._names])
         return wvec @ matrix, matrix
+
+
+def _has_numba() -> bool:
+    try:
+        import numba  # noqa: F401
+    except ImportError:
+        return False
+    return True

@@ -52,6 +52,13 @@ class StatsNormalizer:
         """``√(σ² + ε)``, the current divisor."""
         return self._scale
 
+    def commit_stats(self, mean: float, var: float, count: float) -> None:
+        """Adopt statistics updated outside this object (the reward pipeline's fused kernel,
+        which applies this class's formulas); refuses non-finite ones and changes nothing then."""
+        if not (math.isfinite(mean) and math.isfinite(var)):
+            raise_nonfinite_stats(mean, var, f"{type(self).__name__}.normalize")
+        self._set_stats(mean, var, count)
+
     @property
     def frozen(self) -> bool:
         """When True, :meth:`normalize` does not update the statistics."""

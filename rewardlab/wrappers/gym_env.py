@@ -53,6 +53,8 @@ class RewardEnv(PipelineAccess, gym.Wrapper):
         learner_gamma: the learner's discount, for the linter.
         lint: run the linter and warn once with its findings (default True).
         obs_has_prev_action: tell the linter that the observation contains the previous action.
+        engine: ``"auto"``, ``"numba"`` or ``"numpy"``: how batched steps are computed
+            (:class:`~rewardlab.pipeline.RewardPipeline`); a single env runs ``step_single``.
     """
 
     def __init__(
@@ -65,6 +67,7 @@ class RewardEnv(PipelineAccess, gym.Wrapper):
         learner_gamma: float | None = None,
         lint: bool = True,
         obs_has_prev_action: bool | None = None,
+        engine: str = "auto",
     ) -> None:
         super().__init__(env)
         if obs_has_prev_action is None:
@@ -76,9 +79,11 @@ class RewardEnv(PipelineAccess, gym.Wrapper):
             learner_gamma=learner_gamma,
             lint=lint,
             obs_has_prev_action=obs_has_prev_action,
+            engine=engine,
         )
         self.pipeline.bind(1)
         self._names = self.pipeline.names
+        self._plain_action = self.pipeline.takes_plain_action
         self._obs: Any = None
 
     def reset(
@@ -102,9 +107,16 @@ class RewardEnv(PipelineAccess, gym.Wrapper):
         truncated = bool(truncated)
         env_reward = float(env_reward)
         # the pipeline's single-env loop shape: the same arithmetic on Python scalars
+        batched: Any
+        if type(action) is np.ndarray:
+            batched = action[None]
+        elif type(action) is int and self._plain_action:  # a Discrete action: no batch needed
+            batched = action
+        else:
+            batched = batch1(action)
         reward, raw, values, episode = self.pipeline.step_single(
             self._obs,
-            action[None] if type(action) is np.ndarray else batch1(action),
+            batched,
             next_obs,
             env_reward,
             terminated,
