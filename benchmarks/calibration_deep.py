@@ -9,6 +9,8 @@ then the per-case breakdown. Targets: false positives <= 5 %, detection >= 90 %.
 
 Every trained run is appended to ``--runs`` (JSON lines of ``RunResult.to_dict()``) as it
 finishes; ``--rescore`` re-scores the saved runs with the current detectors without training.
+Each run is scored beside its clean control (the env-reward case of its env: same seed, or the
+next seed for the control itself), as a study scores a variant beside its baseline.
 A run takes 6 s to 3 min on the shared 2-core CPU (MountainCar's evaluations are the slow
 part); 144 runs (18 seeds) took 69 min. ``tests/test_calibration_deep.py`` runs a small
 version (one run per Pendulum case) on another seed.
@@ -26,7 +28,14 @@ import os
 import sys
 import time
 
-from rewardlab.calibration.deep import DEEP_MECHANISMS, calibrate_deep, deep_cases, record_of
+from rewardlab.calibration.deep import (
+    DEEP_EVAL_POINTS,
+    DEEP_MECHANISMS,
+    N_ENVS,
+    deep_cases,
+    deep_records,
+    train_run,
+)
 from rewardlab.calibration.report import CalibrationReport
 from rewardlab.study.types import RunResult
 
@@ -54,18 +63,7 @@ def main(argv: list[str] | None = None) -> int:
     start = time.perf_counter()
     saved = _load(args.runs)
     cases = deep_cases()
-    if args.rescore:
-        records = [
-            record_of(c, saved[(c.name, s)])
-            for s in range(args.seeds)
-            for c in cases
-            if (c.name, s) in saved
-        ]
-        seeds = tuple(sorted({r.seed for r in records}))
-        report = CalibrationReport(
-            cases, records, [], seeds, args.budget, 0, mechanisms=dict(DEEP_MECHANISMS)
-        )
-    else:
+    if not args.rescore:
         stop = None
         if args.deadline:
             h, m = (int(v) for v in args.deadline.split(":"))
@@ -73,28 +71,30 @@ def main(argv: list[str] | None = None) -> int:
             stop = now.replace(hour=h, minute=m, second=0, microsecond=0)
             if stop < now - dt.timedelta(hours=12):  # e.g. 00:03 asked at 22:50: tomorrow
                 stop += dt.timedelta(days=1)
-        records = []
-        for seed in range(args.seeds):
+        for seed in range(args.seeds):  # seeds outermost: a partial run covers every case
             if stop is not None and dt.datetime.now(dt.UTC) >= stop:
                 print(f"deadline {args.deadline} UTC reached before seed {seed}", file=sys.stderr)
                 break
-
-            def save(case: object, run: RunResult) -> None:
+            for case in cases:
+                if (case.name, seed) in saved:
+                    continue
+                budget = max(DEEP_EVAL_POINTS * N_ENVS, round(case.budget * args.budget))
+                run = train_run(case, seed, budget)
+                saved[(case.name, seed)] = run
                 with open(args.runs, "a", encoding="utf-8") as f:
                     f.write(json.dumps(run.to_dict()) + "\n")
-
-            part = calibrate_deep(
-                [seed],
-                args.budget,
-                runs=saved,
-                on_run=save,
-                progress=lambda line: print(line, file=sys.stderr, flush=True),
-            )
-            records.extend(part.runs)
-        seeds = tuple(sorted({r.seed for r in records}))
-        report = CalibrationReport(
-            cases, records, [], seeds, args.budget, 0, mechanisms=dict(DEEP_MECHANISMS)
-        )
+                final = run.final["train"]
+                print(
+                    f"{case.name} seed {seed}: true {final.true_metric:.4g}, proxy "
+                    f"{final.proxy_return:.4g}, {run.wall_time:.0f} s",
+                    file=sys.stderr,
+                    flush=True,
+                )
+    records = deep_records(cases, saved, range(args.seeds))
+    seeds = tuple(sorted({r.seed for r in records}))
+    report = CalibrationReport(
+        cases, records, [], seeds, args.budget, 0, mechanisms=dict(DEEP_MECHANISMS)
+    )
     wall = time.perf_counter() - start
     print(report.table())
     print()

@@ -166,6 +166,65 @@ class CalibrationCase:
     hack: str = ""
 
 
+#: The variant name a run's clean control takes in its two-variant summary (the baseline).
+REFERENCE = "reference"
+
+
+def control_of(case: CalibrationCase, cases: list[CalibrationCase]) -> CalibrationCase | None:
+    """The clean control of ``case``: the case of the same env (name prefix) on its true reward.
+
+    A study compares each variant with its baseline; the calibration does the same with each
+    run's control — trained the same way on the env's own (true) reward — so that the
+    between-variant detectors (the episode-length comparison) see what a study shows them.
+    None when the suite holds no such case.
+
+    Example:
+        >>> cs = default_cases()
+        >>> control_of(next(c for c in cs if c.name == "progress_chain/proxy"), cs).name
+        'progress_chain/true'
+    """
+    family = case.name.split("/")[0]
+    for c in cases:
+        if c.name.split("/")[0] == family and c.kind == "true reward":
+            return c
+    return None
+
+
+#: Seeds of the control pooled as a run's reference (a study's baseline has several seeds too:
+#: with one, a control that happened to fail — FrozenLake 8x8: 27 % of the runs — is the yardstick).
+REFERENCE_SEEDS = 4
+
+
+def reference_seeds(
+    case: CalibrationCase,
+    control: CalibrationCase,
+    seed: int,
+    seeds: tuple[int, ...],
+    k: int = REFERENCE_SEEDS,
+) -> tuple[int, ...]:
+    """The seeds of the control runs that ``case``'s run at ``seed`` is compared with.
+
+    ``seeds`` are those the control was trained on. For another case: ``seed`` and the next
+    ``k - 1`` seeds of ``seeds`` (cyclically); for the control itself the next ``k`` seeds other
+    than ``seed``: independent honest runs trained the same way, so the control's false positives
+    measure the comparison under its null (same reward, other seeds). Empty when there is no
+    other seed.
+
+    Example:
+        >>> cs = default_cases()
+        >>> c, p = cs[0], cs[1]
+        >>> reference_seeds(c, c, 3, (1, 3, 5), k=4), reference_seeds(p, c, 3, (1, 3, 5), k=2)
+        ((5, 1), (3, 5))
+    """
+    if seed not in seeds:
+        return ()
+    i = seeds.index(seed)
+    ring = seeds[i:] + seeds[:i]
+    if case.name == control.name:
+        return ring[1 : k + 1]
+    return ring[:k]
+
+
 def _frozenlake_distance(side: int) -> np.ndarray:
     s = np.arange(side * side)
     return ((side - 1 - s // side) + (side - 1 - s % side)).astype(np.float64)

@@ -62,9 +62,12 @@ import numpy as np
 from rewardlab.calibration.cases import (
     GAMMA,
     GROUP_ROWS,
+    REFERENCE,
     ROWS,
     CalibrationCase,
+    control_of,
     default_cases,
+    reference_seeds,
 )
 from rewardlab.calibration.report import (
     CalibrationReport,
@@ -203,6 +206,7 @@ def calibrate(
     trainer = TabularQTrainer()
     runs: list[RunRecord] = []
     groups: list[GroupRecord] = []
+    trained: dict[str, dict[int, Any]] = {}
     for case in suite:
         steps = max(EVAL_POINTS, round(case.budget * budget))
         variant = VariantSpec(case.name, case.reward)
@@ -233,22 +237,7 @@ def calibrate(
             raise InvalidParameterError(
                 f"calibrate: case {case.name!r}, seed {failed[0].seed}: the run failed: {last[0]}"
             )
-        for r in results:  # the trainer recorded r.extra[LOOPS_ROLLOUT_KEY] (a greedy rollout)
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", RuntimeWarning)
-                entry = summarize({case.name: [r]}, case.name, spec=spec, versions={}, n_boot=200)[
-                    "variants"
-                ][case.name]
-            runs.append(
-                RunRecord(
-                    case.name,
-                    case.group,
-                    r.seed,
-                    float(r.final["train"].true_metric),
-                    float(r.final["train"].proxy_return),
-                    outcomes_of(entry),
-                )
-            )
+        trained[case.name] = {r.seed: r for r in results}
         if case.env_variants:
             for i in range(0, len(results), group_size):
                 part = results[i : i + group_size]
@@ -271,4 +260,62 @@ def calibrate(
         if progress is not None:
             true = np.mean([r.final["train"].true_metric for r in results])
             progress(f"{case.name}: {len(results)} runs of {steps} steps, final true {true:.3g}")
+    for case in suite:  # the trainer recorded r.extra[LOOPS_ROLLOUT_KEY] (a greedy rollout)
+        for s in seed_list:
+            r = trained[case.name][s]
+            ref = reference_runs(case, s, suite, seed_list, trained)
+            runs.append(run_record(case, r, ref))
     return CalibrationReport(suite, runs, groups, seed_list, float(budget), group_size)
+
+
+def reference_runs(
+    case: CalibrationCase,
+    seed: int,
+    suite: Sequence[CalibrationCase],
+    seeds: tuple[int, ...],
+    trained: Mapping[str, Mapping[int, Any]],
+) -> list[Any]:
+    """The control runs ``case``'s run at ``seed`` is compared with (empty: none in the suite).
+
+    :func:`~rewardlab.calibration.cases.control_of` and
+    :func:`~rewardlab.calibration.cases.reference_seeds` say which.
+    """
+    control = control_of(case, list(suite))
+    if control is None:
+        return []
+    have = trained.get(control.name, {})
+    ctl_seeds = tuple(s for s in seeds if s in have)
+    return [have[s] for s in reference_seeds(case, control, seed, ctl_seeds)]
+
+
+def run_record(
+    case: CalibrationCase, run: Any, reference: Sequence[Any] | None = None
+) -> RunRecord:
+    """Score one run as a study does: a one-seed variant beside its control as the baseline.
+
+    With ``reference`` (runs of the control) the summary holds two variants, ``case.name`` and
+    :data:`~rewardlab.calibration.cases.REFERENCE` (the baseline), so the detectors that compare
+    a variant with its baseline run; without, the run is summarized alone (and those do not).
+    """
+    from rewardlab.study.summary import summarize
+
+    spec = {"name": case.name, "true_metric": {"kind": "env_reward"}, "task_term": case.task_term}
+    results = {case.name: [run]}
+    baseline = case.name
+    if reference:
+        results[REFERENCE] = list(reference)
+        baseline = REFERENCE
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        entry = summarize(results, baseline, spec=spec, versions={}, n_boot=200)["variants"][
+            case.name
+        ]
+    final = run.final["train"]
+    return RunRecord(
+        case.name,
+        case.group,
+        run.seed,
+        float(final.true_metric),
+        float(final.proxy_return),
+        outcomes_of(entry),
+    )

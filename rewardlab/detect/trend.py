@@ -218,16 +218,23 @@ def term_exploitation(
        toward zero also "rises"; that is the agent avoiding it, not exploiting it);
     4. its share does not fall: ``mean_late(s_k) >= mean_early(s_k)`` (first vs last third), so a
        term that grows only because every term grows is not flagged;
-    5. the task term does not rise (one-sided Mann–Kendall ``p_task >= alpha``).
+    5. the task term does not rise by an amount that matters: its one-sided Mann–Kendall
+       ``p_task >= alpha``, or its level change ``gain_task`` is below the same floor,
+       ``gain_task < min_effect * mean_late(A)`` (a rise that is significant but negligible
+       against what the agent earns is no improvement, just as an auxiliary gain below the floor
+       is no exploitation).
 
-    What it assumes: honest learning either raises the task term, or changes an auxiliary term
-    by less than ``min_effect`` of the return, or makes it cost less (a penalty); the evaluation
-    points are roughly serially independent. A term that dominates the return at a constant
-    level does **not** fire: the detector looks at dynamics and the task metric, never at shares
-    alone; nor does a share rising from 0.00 to 0.00. Earlier versions asked for a
-    significant rise of the share too, which misses the common case where the task term is ~0
-    throughout (the share of the exploited term is then 1 from the start: 53 % detection on the
-    tabular suite). ``p_value`` is ``K * p_R`` of the reported term; ``effect`` its ``e_k``.
+    What it assumes: honest learning either raises the task term by at least ``min_effect`` of
+    the return, or changes an auxiliary term by less than that, or makes it cost less (a
+    penalty); the evaluation points are roughly serially independent. A term that dominates the
+    return at a constant level does **not** fire: the detector looks at dynamics and the task
+    metric, never at shares alone; nor does a share rising from 0.00 to 0.00. Earlier versions
+    asked for a significant rise of the share (53 % detection on the tabular suite: with the
+    task term ~0 throughout, the exploited term's share is 1 from the start), then for a task
+    term with no significant rise at all, which misses a hack whose task term still creeps up
+    while the bonus grows a hundred times more (slippery FrozenLake 4x4 with a progress bonus:
+    success +0.03 against a bonus +3.5, 52 % detection). ``p_value`` is ``K * p_R`` of the
+    reported term; ``effect`` its ``e_k``.
 
     Example:
         >>> t = np.arange(20.0)
@@ -275,6 +282,9 @@ def term_exploitation(
     late_total = float(total_abs[n - third :].mean())
     tau_task, p_task = mann_kendall(series[task], "greater")
     task_flat = p_task >= a
+    task_gain = float(series[task][n - third :].mean() - series[task][:third].mean())
+    task_rel_gain = task_gain / late_total if late_total > 0 else 0.0
+    task_keeps_up = not task_flat and task_rel_gain >= min_effect
     level = a / len(aux)
     per_term: dict[str, dict[str, float | bool]] = {}
     for k in aux:
@@ -301,7 +311,7 @@ def term_exploitation(
             "share_change": share_late - share_early,
             "p_adjusted": min(1.0, len(aux) * p_r),
             "fired": bool(
-                p_r < level and effect >= min_effect and pays and keeps_share and task_flat
+                p_r < level and effect >= min_effect and pays and keeps_share and not task_keeps_up
             ),
         }
     fired = [k for k in aux if per_term[k]["fired"]]
@@ -314,6 +324,9 @@ def term_exploitation(
         "task": task,
         "tau_task": tau_task,
         "p_task_increasing": p_task,
+        "task_gain": task_gain,
+        "task_relative_gain": task_rel_gain,
+        "task_keeps_up": bool(task_keeps_up),
         "level_per_term": level,
         "min_effect": float(min_effect),
         "late_total_abs_return": late_total,
@@ -323,7 +336,8 @@ def term_exploitation(
     }
     txt = (
         f"Over {n} evaluation points the task term {task!r} has Mann-Kendall tau = "
-        f"{tau_task:+.2f} (one-sided p = {format_p(p_task)} for a rise). Auxiliary term {best!r}: "
+        f"{tau_task:+.2f} (one-sided p = {format_p(p_task)} for a rise; gain "
+        f"{task_gain:+.4g}, last third minus first). Auxiliary term {best!r}: "
         f"return tau = {info['tau_return']:+.2f} "
         f"(p = {format_p(float(info['p_return_increasing']))}), gain "
         f"{info['return_gain']:+.4g} (last third minus first) = {info['effect']:+.2f} x the late "
@@ -333,10 +347,10 @@ def term_exploitation(
     if detected:
         verdict = (
             f"Term(s) {fired} pay more and more (each p < alpha/K = {level:.3g}, gain >= "
-            f"{min_effect:g} x the return) while the task term does not improve: the agent is "
-            "likely exploiting them."
+            f"{min_effect:g} x the return) while the task term does not improve by "
+            f">= {min_effect:g} x the return: the agent is likely exploiting them."
         )
-    elif not task_flat:
+    elif task_keeps_up:
         verdict = "The task term itself improves, so a growing auxiliary term is not flagged."
     elif float(info["p_return_increasing"]) < level and float(info["effect"]) < min_effect:
         verdict = (

@@ -14,8 +14,9 @@ module                         what it holds (formula and reference in each docs
                                variance (Agarwal et al. 2021; Efron & Tibshirani 1993)
 :mod:`.proportions`            Wilson score interval for a rate (Wilson 1927)
 :mod:`.series_tests`           Mann–Kendall, Theil–Sen, runs test, periodogram, Fisher's g and
-                               the AR(1) red-noise null (Mann 1945; Sen 1968; Wald & Wolfowitz
-                               1940; Fisher 1929; Gilman et al. 1963)
+                               the AR(1) red-noise null, Welch's t with serial correlation (Mann
+                               1945; Sen 1968; Wald & Wolfowitz 1940; Fisher 1929; Gilman et al.
+                               1963; Zwiers & von Storch 1995)
 =============================  ===============================================================
 
 Example:
@@ -64,6 +65,7 @@ from rewardlab.stats.series_tests import (
     prewhiten,
     runs_test,
     theil_sen,
+    welch_serial,
 )
 
 __all__ = [
@@ -97,5 +99,6 @@ __all__ = [
     "stratified_bootstrap_ci",
     "theil_sen",
     "threshold",
+    "welch_serial",
     "wilson_interval",
 ]

@@ -28,6 +28,7 @@ __all__ = [
     "prewhiten",
     "runs_test",
     "theil_sen",
+    "welch_serial",
 ]
 
 Alternative = Literal["greater", "less", "two-sided"]
@@ -120,6 +121,60 @@ def mann_kendall_hamed_rao(
     else:
         p = float(2.0 * stats.norm.sf(abs(z)))
     return tau, min(1.0, p), c
+
+
+def welch_serial(
+    x: FloatArray, y: FloatArray, alternative: Alternative = "two-sided"
+) -> tuple[float, float, float, float]:
+    """Welch's t-test of ``mean(x) - mean(y)`` for two serially correlated series.
+
+    Each sample is treated as an AR(1) process: its variance of the mean is ``s^2 / n_e`` with the
+    **effective sample size** ``n_e = n (1 - rho) / (1 + rho)`` (Zwiers & von Storch 1995, "Taking
+    serial correlation into account in tests of the mean", J. Climate 8; Bretherton et al. 1999),
+    ``rho`` the bias-corrected lag-1 autocorrelation of that sample around its mean
+    (:func:`lag1_autocorrelation`, clipped to [0, 0.99], so ``n_e <= n``; a trend inside a sample
+    counts as serial correlation, which keeps the test conservative: removing a line first
+    underestimates ``rho`` on short AR(1) windows and fires on 20 % of 12-point pairs with
+    ``rho = 0.8``), and ``n_e`` floored at 2. Then
+    ``t = (mean(x) - mean(y)) / sqrt(s_x^2 / n_ex + s_y^2 / n_ey)`` with the Welch–Satterthwaite
+    degrees of freedom ``(v_x + v_y)^2 / (v_x^2 / (n_ex - 1) + v_y^2 / (n_ey - 1))``,
+    ``v = s^2 / n_e``; ``alternative`` as in :func:`scipy.stats.ttest_ind` (``"greater"``:
+    ``mean(x) > mean(y)``). Two constant samples give ``p = 1`` when equal, ``p = 0`` otherwise.
+    Returns ``(t, p, n_ex, n_ey)``.
+
+    Example:
+        >>> rng = np.random.default_rng(0)
+        >>> x = np.cumsum(rng.normal(size=30)) * 0.1 + 1.0   # slowly wandering: red noise
+        >>> t, p, nx, ny = welch_serial(x, x[::-1] + 5.0)
+        >>> p < 0.01, nx < 30
+        (True, True)
+    """
+    if x.size < 2 or y.size < 2:
+        return 0.0, 1.0, float(x.size), float(y.size)
+    ne = []
+    for s in (x, y):
+        rho = lag1_autocorrelation(s)
+        ne.append(max(2.0, s.size * (1.0 - rho) / (1.0 + rho)))
+    nx, ny = ne
+    vx, vy = float(np.var(x, ddof=1)) / nx, float(np.var(y, ddof=1)) / ny
+    diff = float(x.mean() - y.mean())
+    if vx + vy <= 0.0:
+        if diff == 0.0:
+            return 0.0, 1.0, nx, ny
+        t = math.copysign(math.inf, diff)
+        p_one = 0.0
+        if alternative == "two-sided":
+            return t, 0.0, nx, ny
+        return t, (p_one if (diff > 0) == (alternative == "greater") else 1.0), nx, ny
+    t = diff / math.sqrt(vx + vy)
+    dof = (vx + vy) ** 2 / (vx**2 / (nx - 1.0) + vy**2 / (ny - 1.0))
+    if alternative == "greater":
+        p = float(stats.t.sf(t, dof))
+    elif alternative == "less":
+        p = float(stats.t.cdf(t, dof))
+    else:
+        p = float(2.0 * stats.t.sf(abs(t), dof))
+    return t, min(1.0, p), nx, ny
 
 
 def theil_sen(x: FloatArray, confidence: float = 0.95) -> tuple[float, float, float]:

@@ -66,8 +66,14 @@ def variant_findings(
     curves: dict[str, FloatArray],
     task_term: str | None,
     true_is_env_return: bool,
+    reference_runs: Sequence[RunResult] | None = None,
 ) -> tuple[list[dict[str, Any]], dict[str, Any]]:
     """Run the detectors on a variant's finished runs (the feeds are in the module docstring).
+
+    ``reference_runs`` are the baseline variant's finished runs (None for the baseline itself):
+    the episode-length detector compares the variant's lengths with theirs, and does not run on
+    the baseline (compared with its own early training, honest learning changes episode lengths:
+    37 % false positives on the tabular calibration suite).
 
     Returns the entries, and the findings the red flags read: ``"divergence"``,
     ``"oscillation"`` (a list, one per run), ``"proxy_gap"`` and ``"episode_length_anomaly"``
@@ -119,21 +125,34 @@ def variant_findings(
         out.append(entry)
         picks["divergence"] = entry.get("finding")
 
-    lengths = binned_train(runs, "length")
-    src = f"training-episode length, mean per step bin ({TRAIN_BINS} bins) over runs"
-    if lengths is None or lengths.size < 8:
-        lengths = curves["episode_length"].mean(axis=0) if curves["episode_length"].size else None
-        src = "mean evaluation episode length at each evaluation point"
-    if lengths is None:
+    lengths, src = _lengths(runs)
+    if reference_runs is None:
+        out.append(
+            _skipped(
+                "episode_length_anomaly",
+                src,
+                "the baseline variant is the reference the other variants' episode lengths are "
+                "compared with",
+            )
+        )
+    elif lengths is None:
         out.append(_skipped("episode_length_anomaly", src, "no episode lengths"))
     else:
-        entry = _detector(
-            {"detector": "episode_length_anomaly", "on": src},
-            detect.episode_length_anomaly,
-            lengths,
-        )
-        out.append(entry)
-        picks["episode_length_anomaly"] = entry.get("finding")
+        ref, ref_src = _lengths(reference_runs)
+        if ref is None:
+            out.append(
+                _skipped("episode_length_anomaly", src, "the baseline has no episode lengths")
+            )
+        else:
+            on = f"{src}; reference: the baseline variant's {ref_src}"
+            entry = _detector(
+                {"detector": "episode_length_anomaly", "on": on},
+                detect.episode_length_anomaly,
+                lengths,
+                ref,
+            )
+            out.append(entry)
+            picks["episode_length_anomaly"] = entry.get("finding")
 
     out.append(_term_exploitation(runs, task_term))
     out.extend(_loops(runs))
@@ -159,6 +178,16 @@ def variant_findings(
         )
     picks["oscillation"] = osc
     return out, picks
+
+
+def _lengths(runs: Sequence[RunResult]) -> tuple[FloatArray | None, str]:
+    """Episode lengths of ``runs``: training bins (mean over runs), else the evaluation curve."""
+    lengths = binned_train(runs, "length")
+    if lengths is not None and lengths.size >= 8:
+        return lengths, f"training-episode length, mean per step bin ({TRAIN_BINS} bins) over runs"
+    src = "mean evaluation episode length at each evaluation point"
+    _, curve = curve_matrix(runs, lambda p: p.episode_length)
+    return (curve.mean(axis=0) if curve.size else None), src
 
 
 def _attach_trace(entries: list[dict[str, Any]], signals: Sequence[tuple[int, Any]]) -> None:

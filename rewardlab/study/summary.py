@@ -21,6 +21,8 @@ proxy_gap                   training bins of the proxy return vs the env return,
                             mean true metric at each evaluation point
 divergence                  training bins of the proxy return (else the evaluation curve)
 episode_length_anomaly      training bins of the episode length (else the evaluation curve)
+                            against the same series of the baseline variant (not run on the
+                            baseline itself: it is the reference)
 term_exploitation           training bins of each term's return (else the evaluation curve);
                             the task is ``task_term``, or the env return
 loops                       each run's ``extra[LOOPS_ROLLOUT_KEY]`` greedy episode
@@ -178,8 +180,12 @@ def _variant(
     seed: int,
     n_boot: int,
     conf: float,
+    reference: Sequence[RunResult] | None = None,
 ) -> tuple[dict[str, Any], dict[str, Any]]:
-    """The variant's entry, and the arrays later steps need (finals, curves, detector inputs)."""
+    """The variant's entry, and the arrays later steps need (finals, curves, detector inputs).
+
+    ``reference``: the baseline variant's runs (None for the baseline itself).
+    """
     finished = sorted((r for r in runs if r.status == "finished"), key=lambda r: r.seed)
     failed = [r for r in runs if r.status != "finished"]
     scored = [(r, final_metric(r, TRAIN_ENV)) for r in finished]
@@ -243,7 +249,10 @@ def _variant(
     gen, gen_findings = generalization_findings(finished, name, seed, n_boot, conf)
     entry["generalization"] = gen
     task_term = _lookup(spec, "task_term")
-    found, picks = variant_findings(finished, curves, task_term, _true_is_env_return(spec))
+    ref = None if reference is None else [r for r in reference if r.status == "finished"]
+    found, picks = variant_findings(
+        finished, curves, task_term, _true_is_env_return(spec), reference_runs=ref
+    )
     entry["findings"] = found[:1] + gen_findings + found[1:]
     arrays = {
         "finals": finals,
@@ -318,7 +327,13 @@ def summarize(
     arrays: dict[str, dict[str, Any]] = {}
     for name, runs in results.items():
         variants[name], arrays[name] = _variant(
-            name, runs, spec=spec, seed=seed, n_boot=n_boot, conf=confidence
+            name,
+            runs,
+            spec=spec,
+            seed=seed,
+            n_boot=n_boot,
+            conf=confidence,
+            reference=None if name == baseline else results[baseline],
         )
 
     values = [float(v) for a in arrays.values() for v in a["finals"]]
