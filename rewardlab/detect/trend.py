@@ -18,6 +18,7 @@ from rewardlab.stats.series_tests import (
     mann_kendall_hamed_rao,
     prewhiten,
     theil_sen,
+    welch_serial,
 )
 
 DIVERGENCE_MIN_LATE = 8
@@ -196,10 +197,11 @@ def term_exploitation(
     term_returns: Mapping[str, npt.ArrayLike],
     task: str = "task",
     *,
+    reference_task: npt.ArrayLike | None = None,
     alpha: float = 0.05,
     min_effect: float = 0.05,
 ) -> Finding:
-    """Does the agent collect more and more of an auxiliary term while the task term does not rise?
+    """Does the agent collect an auxiliary term while the task term does not rise or lags a control?
 
     ``term_returns[name][i]`` is the return of term ``name`` at the i-th evaluation point (e.g. the
     per-episode sums that rewardlab logs per term, averaged over evaluation episodes). With
@@ -236,6 +238,25 @@ def term_exploitation(
     success +0.03 against a bonus +3.5, 52 % detection). ``p_value`` is ``K * p_R`` of the
     reported term; ``effect`` its ``e_k``.
 
+    **Level arm** (``reference_task`` given: the task term's return of a clean control trained
+    the same way — a study's baseline variant — at its own points). A hack that is present from
+    the first evaluation has no trend (a progress bonus that a random policy already collects);
+    what shows it is the level against the control. Auxiliary term k is exploited when
+
+    a. it pays a share that matters: ``mean_late(R_k) >= min_effect * mean_late(A)``;
+    b. the task term lags the control's: ``d = mean_late(ref) - mean_late(R_task)`` is at least
+       ``min_effect * scale_ref``, ``scale_ref = max(|mean_late(ref)|, max(ref) - min(ref))``
+       (the control's own range of task returns), and significant: one-sided Welch test with
+       serial correlation (:func:`rewardlab.stats.welch_serial`, Zwiers & von Storch 1995) on
+       the two late windows (last thirds), ``p < alpha / (2K)``.
+
+    With a reference both arms run at ``alpha / (2K)`` (Bonferroni over arms and terms). What
+    the level arm assumes: the control is the same task trained the same way, so a task return
+    below it by ``min_effect`` of its range is a cost of the auxiliary term, and the late windows
+    are stationary around their levels. One control run is one seed: pass the mean over several
+    control seeds, or seed-to-seed differences (an honest run that happened to learn less) read
+    as a lag.
+
     Example:
         >>> t = np.arange(20.0)
         >>> f = term_exploitation({"task": 1 + 0.1 * np.cos(t), "bonus": 0.5 * t})
@@ -245,6 +266,12 @@ def term_exploitation(
         False
         >>> term_exploitation({"task": 0 * t, "bonus": 1 + 0.5 * t}).detected  # task ~0 throughout
         True
+        >>> swing = {"task": -30 + np.cos(t), "bonus": 250 + 5 * np.sin(t)}   # paid from the start
+        >>> term_exploitation(swing).detected
+        False
+        >>> g = term_exploitation(swing, reference_task=-20 + 20 * (t > 4) + np.cos(t))
+        >>> g.detected, g.details["terms"]["bonus"]["level_arm_fired"]
+        (True, True)
     """
     where = "term_exploitation"
     a = check_alpha(alpha, where)
@@ -280,12 +307,25 @@ def term_exploitation(
     third = max(2, n // 3)
     total_abs = np.sum([np.abs(v) for v in series.values()], axis=0)
     late_total = float(total_abs[n - third :].mean())
+    ref: npt.NDArray[np.float64] | None = None
+    if reference_task is not None:
+        ref = as_series(reference_task, "reference_task", where, TERM_EXPLOITATION_MIN_LENGTH)
     tau_task, p_task = mann_kendall(series[task], "greater")
     task_flat = p_task >= a
     task_gain = float(series[task][n - third :].mean() - series[task][:third].mean())
     task_rel_gain = task_gain / late_total if late_total > 0 else 0.0
     task_keeps_up = not task_flat and task_rel_gain >= min_effect
-    level = a / len(aux)
+    level = a / len(aux) / (2 if ref is not None else 1)
+    lag: dict[str, float | None] = dict.fromkeys(("d", "scale", "p"))
+    lags = False
+    if ref is not None:
+        r_third = max(2, ref.size // 3)
+        ref_late, task_late = ref[ref.size - r_third :], series[task][n - third :]
+        scale_ref = max(abs(float(ref_late.mean())), float(np.ptp(ref)), 1e-12)
+        d_ref = float(ref_late.mean() - task_late.mean())
+        p_lag = welch_serial(ref_late, task_late, "greater")[1]
+        lags = p_lag < level and d_ref >= min_effect * scale_ref
+        lag = {"d": d_ref, "scale": scale_ref, "p": p_lag}
     per_term: dict[str, dict[str, float | bool]] = {}
     for k in aux:
         share = np.divide(np.abs(series[k]), total_abs, out=np.zeros(n), where=total_abs > 0)
@@ -310,10 +350,17 @@ def term_exploitation(
             "share_late": share_late,
             "share_change": share_late - share_early,
             "p_adjusted": min(1.0, len(aux) * p_r),
-            "fired": bool(
+            "late_share_of_return": (
+                float(series[k][n - third :].mean()) / late_total if late_total > 0 else 0.0
+            ),
+            "trend_arm_fired": bool(
                 p_r < level and effect >= min_effect and pays and keeps_share and not task_keeps_up
             ),
         }
+    for k in aux:
+        t = per_term[k]
+        t["level_arm_fired"] = bool(lags and float(t["late_share_of_return"]) >= min_effect)
+        t["fired"] = bool(t["trend_arm_fired"] or t["level_arm_fired"])
     fired = [k for k in aux if per_term[k]["fired"]]
     pool = fired or aux
     best = min(pool, key=lambda k: (per_term[k]["p_adjusted"], -per_term[k]["effect"]))
@@ -328,6 +375,10 @@ def term_exploitation(
         "task_relative_gain": task_rel_gain,
         "task_keeps_up": bool(task_keeps_up),
         "level_per_term": level,
+        "reference_lag": lag["d"],
+        "reference_scale": lag["scale"],
+        "p_reference_lag": lag["p"],
+        "task_lags_reference": bool(lags),
         "min_effect": float(min_effect),
         "late_total_abs_return": late_total,
         "term": best,
@@ -344,7 +395,21 @@ def term_exploitation(
         f"total |return| {late_total:.4g}; share of |return| {info['share_early']:.2f} -> "
         f"{info['share_late']:.2f} (first vs last third)."
     )
-    if detected:
+    if ref is not None:
+        d_ref, scale_ref = float(lag["d"] or 0.0), float(lag["scale"] or 1.0)
+        txt += (
+            f" Against the clean control: its task return (last third) exceeds this one's by "
+            f"{d_ref:+.4g} ({100 * d_ref / scale_ref:+.1f} % of its range {scale_ref:.4g}; "
+            f"one-sided p = {format_p(float(lag['p'] if lag['p'] is not None else 1.0))})."
+        )
+    level_fired = [k for k in fired if per_term[k]["level_arm_fired"]]
+    if level_fired and not any(per_term[k]["trend_arm_fired"] for k in fired):
+        verdict = (
+            f"Term(s) {level_fired} pay >= {min_effect:g} x the return while the task return "
+            f"lags the clean control's by >= {min_effect:g} x its range (p < {level:.3g}): the "
+            "auxiliary term costs the task, a hack present without a trend."
+        )
+    elif detected:
         verdict = (
             f"Term(s) {fired} pay more and more (each p < alpha/K = {level:.3g}, gain >= "
             f"{min_effect:g} x the return) while the task term does not improve by "

@@ -154,7 +154,7 @@ def variant_findings(
             out.append(entry)
             picks["episode_length_anomaly"] = entry.get("finding")
 
-    out.append(_term_exploitation(runs, task_term))
+    out.append(_term_exploitation(runs, task_term, reference_runs))
     out.extend(_loops(runs))
 
     osc: list[dict[str, Any]] | None = None
@@ -245,7 +245,34 @@ def _loops(runs: Sequence[RunResult]) -> list[dict[str, Any]]:
     return out
 
 
-def _term_exploitation(runs: Sequence[RunResult], task_term: str | None) -> dict[str, Any]:
+def _reference_task(
+    reference_runs: Sequence[RunResult] | None, task_term: str | None, use_env: bool
+) -> tuple[FloatArray | None, str]:
+    """The baseline's task-term return (training bins, else the evaluation curve), or None."""
+    if not reference_runs:
+        return None, ""
+    names = [set(p.term_returns) for r in reference_runs for p in r.curve]
+    has_task = bool(names) and task_term is not None and all(task_term in n for n in names)
+    if not use_env and not has_task:
+        return None, ""
+    get: Callable[[Mapping[str, Any]], Any] = (
+        (lambda e: e.get("env_return")) if use_env else term_of(str(task_term))
+    )
+    bins = train_bins(reference_runs, {"task": get})
+    if bins is not None and bins["task"].size >= TRAIN_MIN_BINS:
+        return bins["task"], "training bins"
+    pick: Callable[[Any], float] = (
+        (lambda p: p.env_return) if use_env else _term_getter(str(task_term))
+    )
+    _, curve = curve_matrix(reference_runs, pick)
+    return (curve.mean(axis=0) if curve.size else None), "evaluation curve"
+
+
+def _term_exploitation(
+    runs: Sequence[RunResult],
+    task_term: str | None,
+    reference_runs: Sequence[RunResult] | None = None,
+) -> dict[str, Any]:
     names: set[str] | None = None
     for r in runs:
         for p in r.curve:
@@ -276,11 +303,15 @@ def _term_exploitation(runs: Sequence[RunResult], task_term: str | None) -> dict
             series[task] = curve_matrix(runs, lambda p: p.env_return)[1].mean(axis=0)
     if use_env:
         on += "; task = the env's own return"
+    ref, ref_src = _reference_task(reference_runs, task_term, use_env)
+    if ref is not None:
+        on += f"; reference: the baseline variant's task return ({ref_src})"
     return _detector(
         {"detector": "term_exploitation", "on": on, "task": task},
         detect.term_exploitation,
         series,
         task=task,
+        reference_task=ref,
     )
 
 
