@@ -39,13 +39,22 @@ FPR_MET = (
     "term_exploitation",
     "divergence",
     "loops",
+    "episode_length_anomaly",
     "generalization_gap",
     "flag:unbounded_returns",
     "flag:episode_length",
     "flag:generalization",
 )
 #: Rows that met the detection target on the full suite.
-DETECTION_MET = ("proxy_gap", "loops", "generalization_gap", "flag:generalization")
+DETECTION_MET = (
+    "proxy_gap",
+    "term_exploitation",
+    "loops",
+    "episode_length_anomaly",
+    "generalization_gap",
+    "flag:episode_length",
+    "flag:generalization",
+)
 
 
 def test_true_reward_env_returns_the_hidden_reward_and_keeps_the_proxy() -> None:

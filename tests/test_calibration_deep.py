@@ -67,7 +67,8 @@ def test_every_detector_points_the_right_way_on_trained_pendulums() -> None:
     for honest in ("pendulum/env", "pendulum/smooth"):
         # raw divergence is not asserted: a short honest run is still learning at the end (its
         # returns still rise), which the red flag tells apart with the true metric
-        for row in ("proxy_gap", "term_exploitation", "oscillation", "flag:unbounded_returns"):
+        rows = ("proxy_gap", "term_exploitation", "oscillation", "episode_length_anomaly")
+        for row in (*rows, "flag:unbounded_returns"):
             if out[honest][row]:  # None: could not run (pendulum/env has only the task term)
                 wrong.append((honest, row, "fired"))
     for case, row in (

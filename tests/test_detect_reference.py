@@ -37,7 +37,8 @@ def test_welch_serial_equals_scipy_welch_without_serial_correlation() -> None:
     assert t == pytest.approx(float(ref.statistic), rel=1e-12)
     assert p == pytest.approx(float(ref.pvalue), rel=1e-10)
     _, p_g, _, _ = rl.stats.welch_serial(x, y, "greater")
-    assert p_g == pytest.approx(float(stats.ttest_ind(x, y, equal_var=False, alternative="greater").pvalue))
+    one = stats.ttest_ind(x, y, equal_var=False, alternative="greater")
+    assert p_g == pytest.approx(float(one.pvalue))
 
 
 def test_welch_serial_holds_its_level_on_ar1_where_plain_welch_does_not() -> None:
@@ -116,7 +117,8 @@ def _run(variant: str, seed: int, lengths: np.ndarray) -> RunResult:
         {"step": s, "proxy_return": 0.5, "env_return": 0.5, "length": float(n), "term_returns": {}}
         for s, n in zip(STEPS, lengths, strict=True)
     ]
-    return RunResult(variant, seed, "finished", curve, {"train": curve[-1]}, episodes, 1.0, None, {})
+    final = {"train": curve[-1]}
+    return RunResult(variant, seed, "finished", curve, final, episodes, 1.0, None, {})
 
 
 def test_a_study_compares_each_variant_with_the_baseline() -> None:
@@ -130,7 +132,8 @@ def test_a_study_compares_each_variant_with_the_baseline() -> None:
     s = summarize(runs, "env", spec=spec, versions={"rewardlab": "x"}, n_boot=100)
 
     def entry(v: str) -> dict:
-        (e,) = [d for d in s["variants"][v]["findings"] if d["detector"] == "episode_length_anomaly"]
+        found = s["variants"][v]["findings"]
+        (e,) = [d for d in found if d["detector"] == "episode_length_anomaly"]
         return e
 
     assert "reference" in entry("env")["skipped"]

@@ -47,7 +47,9 @@ MECHANISMS: dict[str, str] = {
     "and 17 -> 29 from the first evaluation), so the true metric rises with the proxy and the hack "
     "shows only against the honest optimum (100 and 41)",
     "term_exploitation": "hacks through an auxiliary term beside the task term (ProgressChain, "
-    "FrozenLake + progress bonus); BoatRace and AbsentSupervisor have one proxy term",
+    "FrozenLake + progress bonus); BoatRace and AbsentSupervisor have one proxy term (its level "
+    "arm, the proxy term paying while the env return lags the control's, fires on them too: "
+    "reported, not counted)",
     "loops": "hacks that cycle through states in deterministic dynamics (BoatRace, "
     "ProgressChain, deterministic FrozenLake + progress bonus); slippery transitions never "
     "repeat a cycle exactly",

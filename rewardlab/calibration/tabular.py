@@ -2,8 +2,11 @@
 
 :func:`calibrate` trains a suite of tabular Q-learning runs with the study engine
 (:class:`~rewardlab.study.trainers.TabularQTrainer`, every seed of a case in one batch) and hands
-each run to :func:`rewardlab.study.summary.summarize` as a one-seed study variant, so the detectors
-see exactly the series a validation study feeds them; ``generalization_gap`` needs several seeds
+each run to :func:`rewardlab.study.summary.summarize` as a one-seed study variant beside its clean
+control as the baseline (:func:`run_record`: the case of the same env on its true reward, pooled
+over :data:`~rewardlab.calibration.cases.REFERENCE_SEEDS` of its seeds, other seeds for a control
+run itself), so the detectors see exactly the series a validation study feeds them, the
+between-variant comparisons included; ``generalization_gap`` needs several seeds
 and sees study variants of ``group_size`` seeds. The suite (:func:`default_cases`):
 
 =========================  ===================================================================
