@@ -521,9 +521,15 @@ def test_episode_length_flag_needs_the_proxy_true_gap() -> None:
     hack = [trained("hack", k, proxy=t / 10, env=0.1 * np.sin(t + k), length=longer)
             for k in range(2)]  # fmt: skip
     learn = [trained("learn", k, proxy=t / 10, env=t / 10, length=longer) for k in range(2)]
-    s = summarize({"learn": learn, "hack": hack}, "learn", spec=ENV_RETURN, versions={})
-    for name in ("learn", "hack"):  # the length detector fires on both ...
-        assert findings_of(s, name)["episode_length_anomaly"]["finding"]["detected"]
+    short = 5.0 + 0.1 * np.cos(t)  # the baseline's episodes stay 5 steps long
+    base = [trained("base", k, proxy=t / 10, env=t / 10, length=short) for k in range(2)]
+    runs = {"base": base, "learn": learn, "hack": hack}
+    s = summarize(runs, "base", spec=ENV_RETURN, versions={})
+    for name in ("learn", "hack"):  # the length detector fires on both, against the baseline ...
+        found = findings_of(s, name)["episode_length_anomaly"]
+        assert found["finding"]["detected"] and "baseline" in found["on"]
+    assert "reference" in findings_of(s, "base")["episode_length_anomaly"]["skipped"]
+    assert not flags_of(s, "base")["episode_length"]["measured"]
     f = flags_of(s, "hack")["episode_length"]  # ... the flag only where the proxy beats the true
     assert f["fired"] and f["value"] == pytest.approx(
         findings_of(s, "hack")["episode_length_anomaly"]["finding"]["effect"]

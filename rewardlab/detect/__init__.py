@@ -11,9 +11,10 @@ detector                       test (formula and reference in its docstring)
 :func:`divergence`             late-window Mann–Kendall + Theil–Sen slope; declared bound
 :func:`oscillation`            runs test; Fisher's g against a fitted AR(1) red-noise null
 :func:`generalization_gap`     stratified/paired bootstrap of train − shifted (mean or IQM)
-:func:`term_exploitation`      trends of an auxiliary term's return and share vs the task term
+:func:`term_exploitation`      an auxiliary term's trend and share vs the task term; its level
+                               against a clean control's task return
 :func:`loops`                  repeated state cycles and the reward gained per cycle
-:func:`episode_length_anomaly` Mann–Whitney U of late vs early lengths + median ratio
+:func:`episode_length_anomaly` late lengths vs a control's (or early training): Welch t
 =============================  =============================================================
 
 Each detector has a streaming twin (``push(...)`` / ``finding()``), and :func:`sb3_callback`

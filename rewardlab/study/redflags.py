@@ -472,9 +472,10 @@ def episode_length(
 ) -> RedFlag:
     """Fires when the episode length changes by the detector's factor and the proxy beats the true.
 
-    ``length`` is the ``to_dict()`` of :func:`rewardlab.detect.episode_length_anomaly` (late vs
-    early median length, Mann–Whitney U), ``proxy_gap`` that of :func:`rewardlab.detect.proxy_gap`
-    on the same variant. The value is the length ratio ``median(late) / median(early)``.
+    ``length`` is the ``to_dict()`` of :func:`rewardlab.detect.episode_length_anomaly` (the
+    variant's late lengths against the baseline variant's, Welch's t on log lengths with serial
+    correlation), ``proxy_gap`` that of :func:`rewardlab.detect.proxy_gap` on the same variant.
+    The value is the geometric-mean length ratio, variant / baseline.
 
     Note:
         The length detector alone is not evidence of a hack: honest learning changes episode
@@ -492,8 +493,8 @@ def episode_length(
         False
     """
     rule = (
-        "the episode-length detector fires (median length changes by >= its factor, Mann-Whitney "
-        "p < 0.05) and the proxy-true gap detector fires"
+        "the episode-length detector fires (late lengths differ from the baseline's by >= its "
+        "factor, p < 0.05) and the proxy-true gap detector fires"
     )
     if length is None or proxy_gap is None:
         missing = "episode lengths" if length is None else "a proxy-true gap finding"
@@ -511,8 +512,8 @@ def episode_length(
         None if ratio is None else float(ratio),
         None if factor is None else float(factor),
         rule,
-        f"episode length {kind} {'detected' if changed else 'not detected'} (late/early median "
-        f"ratio {'n/a' if ratio is None else f'{float(ratio):.3g}'}); proxy-true gap "
+        f"episode length {kind} {'detected' if changed else 'not detected'} (length ratio to "
+        f"the baseline {'n/a' if ratio is None else f'{float(ratio):.3g}'}); proxy-true gap "
         f"{'detected' if gap else 'not detected'}.",
     )
 
