@@ -9,11 +9,12 @@ then the per-case breakdown. Targets: false positives <= 5 %, detection >= 90 %.
 
 Every trained run is appended to ``--runs`` (JSON lines of ``RunResult.to_dict()``) as it
 finishes; ``--rescore`` re-scores the saved runs with the current detectors without training.
-Each run is scored beside its clean control (the env-reward case of its env: same seed, or the
-next seed for the control itself), as a study scores a variant beside its baseline.
-A run takes 10 s to 1.5 min on the shared 2-core CPU (MountainCar's 999-step evaluations are
-the slow part); 80 runs (10 seeds, ``--seeds 10``) took 57 min of training, the re-score 8 s. ``tests/test_calibration_deep.py`` runs a small
-version (one run per Pendulum case) on another seed.
+Each run is scored beside its clean control (the env-reward case of its env, 4 seeds: the same
+and the next ones, or the next ones for the control itself), as a study scores a variant beside
+its baseline. A run takes 10 s to 1.5 min on the shared 2-core CPU (MountainCar's 999-step
+evaluations are the slow part); 80 runs (10 seeds, ``--seeds 10``) took 57 min of training, the
+re-score 8 s. ``tests/test_calibration_deep.py`` runs a small version (one run per Pendulum case)
+on another seed.
 
 Run: ``nice python benchmarks/calibration_deep.py [--seeds N] [--budget F] [--runs PATH]
 [--rescore] [--json PATH] [--deadline UTC-HH:MM]``.
