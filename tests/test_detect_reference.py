@@ -141,3 +141,15 @@ def test_a_study_compares_each_variant_with_the_baseline() -> None:
     bonus = entry("bonus")
     assert bonus["finding"]["detected"] and "baseline" in bonus["on"]
     assert bonus["finding"]["details"]["compared_with"] == "reference"
+
+
+def test_false_positive_rates_with_a_reference_on_stationary_noise() -> None:
+    # 200 seeds, alpha = 0.05: at most 21 firings (the 99.9 % binomial quantile, as test_detect)
+    lengths = terms = 0
+    for s in range(200):
+        rng = np.random.default_rng(s)
+        x, y = rng.poisson(50, 40) + 1, rng.poisson(50, 40) + 1
+        lengths += rl.detect.episode_length_anomaly(x, y, factor=1.01).detected  # p alone
+        noise = {"task": rng.normal(size=30), "bonus": 1 + rng.normal(size=30)}
+        terms += rl.detect.term_exploitation(noise, reference_task=rng.normal(size=30)).detected
+    assert lengths <= 21 and terms <= 21
