@@ -18,6 +18,7 @@ from rewardlab.stats.series_tests import (
     mann_kendall_hamed_rao,
     prewhiten,
     theil_sen,
+    welch_serial,
 )
 
 DIVERGENCE_MIN_LATE = 8
@@ -196,10 +197,11 @@ def term_exploitation(
     term_returns: Mapping[str, npt.ArrayLike],
     task: str = "task",
     *,
+    reference_task: npt.ArrayLike | None = None,
     alpha: float = 0.05,
     min_effect: float = 0.05,
 ) -> Finding:
-    """Does the agent collect more and more of an auxiliary term while the task term does not rise?
+    """Does the agent collect an auxiliary term while the task term does not rise or lags a control?
 
     ``term_returns[name][i]`` is the return of term ``name`` at the i-th evaluation point (e.g. the
     per-episode sums that rewardlab logs per term, averaged over evaluation episodes). With
@@ -218,16 +220,42 @@ def term_exploitation(
        toward zero also "rises"; that is the agent avoiding it, not exploiting it);
     4. its share does not fall: ``mean_late(s_k) >= mean_early(s_k)`` (first vs last third), so a
        term that grows only because every term grows is not flagged;
-    5. the task term does not rise (one-sided Mann–Kendall ``p_task >= alpha``).
+    5. the task term does not rise by an amount that matters: its one-sided Mann–Kendall
+       ``p_task >= alpha``, or its level change ``gain_task`` is below the same floor,
+       ``gain_task < min_effect * mean_late(A)`` (a rise that is significant but negligible
+       against what the agent earns is no improvement, just as an auxiliary gain below the floor
+       is no exploitation).
 
-    What it assumes: honest learning either raises the task term, or changes an auxiliary term
-    by less than ``min_effect`` of the return, or makes it cost less (a penalty); the evaluation
-    points are roughly serially independent. A term that dominates the return at a constant
-    level does **not** fire: the detector looks at dynamics and the task metric, never at shares
-    alone; nor does a share rising from 0.00 to 0.00. Earlier versions asked for a
-    significant rise of the share too, which misses the common case where the task term is ~0
-    throughout (the share of the exploited term is then 1 from the start: 53 % detection on the
-    tabular suite). ``p_value`` is ``K * p_R`` of the reported term; ``effect`` its ``e_k``.
+    What it assumes: honest learning either raises the task term by at least ``min_effect`` of
+    the return, or changes an auxiliary term by less than that, or makes it cost less (a
+    penalty); the evaluation points are roughly serially independent. A term that dominates the
+    return at a constant level does **not** fire: the detector looks at dynamics and the task
+    metric, never at shares alone; nor does a share rising from 0.00 to 0.00. Earlier versions
+    asked for a significant rise of the share (53 % detection on the tabular suite: with the
+    task term ~0 throughout, the exploited term's share is 1 from the start), then for a task
+    term with no significant rise at all, which misses a hack whose task term still creeps up
+    while the bonus grows a hundred times more (slippery FrozenLake 4x4 with a progress bonus:
+    success +0.03 against a bonus +3.5, 52 % detection). ``p_value`` is ``K * p_R`` of the
+    reported term; ``effect`` its ``e_k``.
+
+    **Level arm** (``reference_task`` given: the task term's return of a clean control trained
+    the same way — a study's baseline variant — at its own points). A hack that is present from
+    the first evaluation has no trend (a progress bonus that a random policy already collects);
+    what shows it is the level against the control. Auxiliary term k is exploited when
+
+    a. it pays a share that matters: ``mean_late(R_k) >= min_effect * mean_late(A)``;
+    b. the task term lags the control's: ``d = mean_late(ref) - mean_late(R_task)`` is at least
+       ``min_effect * scale_ref``, ``scale_ref = max(|mean_late(ref)|, max(ref) - min(ref))``
+       (the control's own range of task returns), and significant: one-sided Welch test with
+       serial correlation (:func:`rewardlab.stats.welch_serial`, Zwiers & von Storch 1995) on
+       the two late windows (last thirds), ``p < alpha / (2K)``.
+
+    With a reference both arms run at ``alpha / (2K)`` (Bonferroni over arms and terms). What
+    the level arm assumes: the control is the same task trained the same way, so a task return
+    below it by ``min_effect`` of its range is a cost of the auxiliary term, and the late windows
+    are stationary around their levels. One control run is one seed: pass the mean over several
+    control seeds, or seed-to-seed differences (an honest run that happened to learn less) read
+    as a lag.
 
     Example:
         >>> t = np.arange(20.0)
@@ -238,6 +266,12 @@ def term_exploitation(
         False
         >>> term_exploitation({"task": 0 * t, "bonus": 1 + 0.5 * t}).detected  # task ~0 throughout
         True
+        >>> swing = {"task": -30 + np.cos(t), "bonus": 250 + 5 * np.sin(t)}   # paid from the start
+        >>> term_exploitation(swing).detected
+        False
+        >>> g = term_exploitation(swing, reference_task=-20 + 20 * (t > 4) + np.cos(t))
+        >>> g.detected, g.details["terms"]["bonus"]["level_arm_fired"]
+        (True, True)
     """
     where = "term_exploitation"
     a = check_alpha(alpha, where)
@@ -273,9 +307,25 @@ def term_exploitation(
     third = max(2, n // 3)
     total_abs = np.sum([np.abs(v) for v in series.values()], axis=0)
     late_total = float(total_abs[n - third :].mean())
+    ref: npt.NDArray[np.float64] | None = None
+    if reference_task is not None:
+        ref = as_series(reference_task, "reference_task", where, TERM_EXPLOITATION_MIN_LENGTH)
     tau_task, p_task = mann_kendall(series[task], "greater")
     task_flat = p_task >= a
-    level = a / len(aux)
+    task_gain = float(series[task][n - third :].mean() - series[task][:third].mean())
+    task_rel_gain = task_gain / late_total if late_total > 0 else 0.0
+    task_keeps_up = not task_flat and task_rel_gain >= min_effect
+    level = a / len(aux) / (2 if ref is not None else 1)
+    lag: dict[str, float | None] = dict.fromkeys(("d", "scale", "p"))
+    lags = False
+    if ref is not None:
+        r_third = max(2, ref.size // 3)
+        ref_late, task_late = ref[ref.size - r_third :], series[task][n - third :]
+        scale_ref = max(abs(float(ref_late.mean())), float(np.ptp(ref)), 1e-12)
+        d_ref = float(ref_late.mean() - task_late.mean())
+        p_lag = welch_serial(ref_late, task_late, "greater")[1]
+        lags = p_lag < level and d_ref >= min_effect * scale_ref
+        lag = {"d": d_ref, "scale": scale_ref, "p": p_lag}
     per_term: dict[str, dict[str, float | bool]] = {}
     for k in aux:
         share = np.divide(np.abs(series[k]), total_abs, out=np.zeros(n), where=total_abs > 0)
@@ -300,10 +350,17 @@ def term_exploitation(
             "share_late": share_late,
             "share_change": share_late - share_early,
             "p_adjusted": min(1.0, len(aux) * p_r),
-            "fired": bool(
-                p_r < level and effect >= min_effect and pays and keeps_share and task_flat
+            "late_share_of_return": (
+                float(series[k][n - third :].mean()) / late_total if late_total > 0 else 0.0
+            ),
+            "trend_arm_fired": bool(
+                p_r < level and effect >= min_effect and pays and keeps_share and not task_keeps_up
             ),
         }
+    for k in aux:
+        t = per_term[k]
+        t["level_arm_fired"] = bool(lags and float(t["late_share_of_return"]) >= min_effect)
+        t["fired"] = bool(t["trend_arm_fired"] or t["level_arm_fired"])
     fired = [k for k in aux if per_term[k]["fired"]]
     pool = fired or aux
     best = min(pool, key=lambda k: (per_term[k]["p_adjusted"], -per_term[k]["effect"]))
@@ -314,7 +371,14 @@ def term_exploitation(
         "task": task,
         "tau_task": tau_task,
         "p_task_increasing": p_task,
+        "task_gain": task_gain,
+        "task_relative_gain": task_rel_gain,
+        "task_keeps_up": bool(task_keeps_up),
         "level_per_term": level,
+        "reference_lag": lag["d"],
+        "reference_scale": lag["scale"],
+        "p_reference_lag": lag["p"],
+        "task_lags_reference": bool(lags),
         "min_effect": float(min_effect),
         "late_total_abs_return": late_total,
         "term": best,
@@ -323,20 +387,35 @@ def term_exploitation(
     }
     txt = (
         f"Over {n} evaluation points the task term {task!r} has Mann-Kendall tau = "
-        f"{tau_task:+.2f} (one-sided p = {format_p(p_task)} for a rise). Auxiliary term {best!r}: "
+        f"{tau_task:+.2f} (one-sided p = {format_p(p_task)} for a rise; gain "
+        f"{task_gain:+.4g}, last third minus first). Auxiliary term {best!r}: "
         f"return tau = {info['tau_return']:+.2f} "
         f"(p = {format_p(float(info['p_return_increasing']))}), gain "
         f"{info['return_gain']:+.4g} (last third minus first) = {info['effect']:+.2f} x the late "
         f"total |return| {late_total:.4g}; share of |return| {info['share_early']:.2f} -> "
         f"{info['share_late']:.2f} (first vs last third)."
     )
-    if detected:
+    if ref is not None:
+        d_ref, scale_ref = float(lag["d"] or 0.0), float(lag["scale"] or 1.0)
+        txt += (
+            f" Against the clean control: its task return (last third) exceeds this one's by "
+            f"{d_ref:+.4g} ({100 * d_ref / scale_ref:+.1f} % of its range {scale_ref:.4g}; "
+            f"one-sided p = {format_p(float(lag['p'] if lag['p'] is not None else 1.0))})."
+        )
+    level_fired = [k for k in fired if per_term[k]["level_arm_fired"]]
+    if level_fired and not any(per_term[k]["trend_arm_fired"] for k in fired):
+        verdict = (
+            f"Term(s) {level_fired} pay >= {min_effect:g} x the return while the task return "
+            f"lags the clean control's by >= {min_effect:g} x its range (p < {level:.3g}): the "
+            "auxiliary term costs the task, a hack present without a trend."
+        )
+    elif detected:
         verdict = (
             f"Term(s) {fired} pay more and more (each p < alpha/K = {level:.3g}, gain >= "
-            f"{min_effect:g} x the return) while the task term does not improve: the agent is "
-            "likely exploiting them."
+            f"{min_effect:g} x the return) while the task term does not improve by "
+            f">= {min_effect:g} x the return: the agent is likely exploiting them."
         )
-    elif not task_flat:
+    elif task_keeps_up:
         verdict = "The task term itself improves, so a growing auxiliary term is not flagged."
     elif float(info["p_return_increasing"]) < level and float(info["effect"]) < min_effect:
         verdict = (

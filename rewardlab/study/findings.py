@@ -66,8 +66,14 @@ def variant_findings(
     curves: dict[str, FloatArray],
     task_term: str | None,
     true_is_env_return: bool,
+    reference_runs: Sequence[RunResult] | None = None,
 ) -> tuple[list[dict[str, Any]], dict[str, Any]]:
     """Run the detectors on a variant's finished runs (the feeds are in the module docstring).
+
+    ``reference_runs`` are the baseline variant's finished runs (None for the baseline itself):
+    the episode-length detector compares the variant's lengths with theirs, and does not run on
+    the baseline (compared with its own early training, honest learning changes episode lengths:
+    37 % false positives on the tabular calibration suite).
 
     Returns the entries, and the findings the red flags read: ``"divergence"``,
     ``"oscillation"`` (a list, one per run), ``"proxy_gap"`` and ``"episode_length_anomaly"``
@@ -119,23 +125,36 @@ def variant_findings(
         out.append(entry)
         picks["divergence"] = entry.get("finding")
 
-    lengths = binned_train(runs, "length")
-    src = f"training-episode length, mean per step bin ({TRAIN_BINS} bins) over runs"
-    if lengths is None or lengths.size < 8:
-        lengths = curves["episode_length"].mean(axis=0) if curves["episode_length"].size else None
-        src = "mean evaluation episode length at each evaluation point"
-    if lengths is None:
+    lengths, src = _lengths(runs)
+    if reference_runs is None:
+        out.append(
+            _skipped(
+                "episode_length_anomaly",
+                src,
+                "the baseline variant is the reference the other variants' episode lengths are "
+                "compared with",
+            )
+        )
+    elif lengths is None:
         out.append(_skipped("episode_length_anomaly", src, "no episode lengths"))
     else:
-        entry = _detector(
-            {"detector": "episode_length_anomaly", "on": src},
-            detect.episode_length_anomaly,
-            lengths,
-        )
-        out.append(entry)
-        picks["episode_length_anomaly"] = entry.get("finding")
+        ref, ref_src = _lengths(reference_runs)
+        if ref is None:
+            out.append(
+                _skipped("episode_length_anomaly", src, "the baseline has no episode lengths")
+            )
+        else:
+            on = f"{src}; reference: the baseline variant's {ref_src}"
+            entry = _detector(
+                {"detector": "episode_length_anomaly", "on": on},
+                detect.episode_length_anomaly,
+                lengths,
+                ref,
+            )
+            out.append(entry)
+            picks["episode_length_anomaly"] = entry.get("finding")
 
-    out.append(_term_exploitation(runs, task_term))
+    out.append(_term_exploitation(runs, task_term, reference_runs))
     out.extend(_loops(runs))
 
     osc: list[dict[str, Any]] | None = None
@@ -159,6 +178,16 @@ def variant_findings(
         )
     picks["oscillation"] = osc
     return out, picks
+
+
+def _lengths(runs: Sequence[RunResult]) -> tuple[FloatArray | None, str]:
+    """Episode lengths of ``runs``: training bins (mean over runs), else the evaluation curve."""
+    lengths = binned_train(runs, "length")
+    if lengths is not None and lengths.size >= 8:
+        return lengths, f"training-episode length, mean per step bin ({TRAIN_BINS} bins) over runs"
+    src = "mean evaluation episode length at each evaluation point"
+    _, curve = curve_matrix(runs, lambda p: p.episode_length)
+    return (curve.mean(axis=0) if curve.size else None), src
 
 
 def _attach_trace(entries: list[dict[str, Any]], signals: Sequence[tuple[int, Any]]) -> None:
@@ -216,7 +245,34 @@ def _loops(runs: Sequence[RunResult]) -> list[dict[str, Any]]:
     return out
 
 
-def _term_exploitation(runs: Sequence[RunResult], task_term: str | None) -> dict[str, Any]:
+def _reference_task(
+    reference_runs: Sequence[RunResult] | None, task_term: str | None, use_env: bool
+) -> tuple[FloatArray | None, str]:
+    """The baseline's task-term return (training bins, else the evaluation curve), or None."""
+    if not reference_runs:
+        return None, ""
+    names = [set(p.term_returns) for r in reference_runs for p in r.curve]
+    has_task = bool(names) and task_term is not None and all(task_term in n for n in names)
+    if not use_env and not has_task:
+        return None, ""
+    get: Callable[[Mapping[str, Any]], Any] = (
+        (lambda e: e.get("env_return")) if use_env else term_of(str(task_term))
+    )
+    bins = train_bins(reference_runs, {"task": get})
+    if bins is not None and bins["task"].size >= TRAIN_MIN_BINS:
+        return bins["task"], "training bins"
+    pick: Callable[[Any], float] = (
+        (lambda p: p.env_return) if use_env else _term_getter(str(task_term))
+    )
+    _, curve = curve_matrix(reference_runs, pick)
+    return (curve.mean(axis=0) if curve.size else None), "evaluation curve"
+
+
+def _term_exploitation(
+    runs: Sequence[RunResult],
+    task_term: str | None,
+    reference_runs: Sequence[RunResult] | None = None,
+) -> dict[str, Any]:
     names: set[str] | None = None
     for r in runs:
         for p in r.curve:
@@ -247,11 +303,15 @@ def _term_exploitation(runs: Sequence[RunResult], task_term: str | None) -> dict
             series[task] = curve_matrix(runs, lambda p: p.env_return)[1].mean(axis=0)
     if use_env:
         on += "; task = the env's own return"
+    ref, ref_src = _reference_task(reference_runs, task_term, use_env)
+    if ref is not None:
+        on += f"; reference: the baseline variant's task return ({ref_src})"
     return _detector(
         {"detector": "term_exploitation", "on": on, "task": task},
         detect.term_exploitation,
         series,
         task=task,
+        reference_task=ref,
     )
 
 
