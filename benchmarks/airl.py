@@ -159,17 +159,37 @@ def run_rewardlab(env_id: str, demos: Any, steps: int, episodes: int) -> dict[st
     res = rl.irl.airl(env_id, demos, total_steps=steps, gamma=gamma, seed=0)
     cpu = time.process_time() - c0
     ev = rl.irl.evaluate_airl(res, episodes=episodes, retrain_steps=steps, true_reward=true_r)
-    return {"airl_seconds": res.seconds, "airl_cpu_seconds": cpu, "evaluation": ev.to_dict(),
-            "history": res.history}
+    return {
+        "airl_seconds": res.seconds,
+        "airl_cpu_seconds": cpu,
+        "evaluation": ev.to_dict(),
+        "history": res.history,
+    }
 
 
 def run_imitation(py: Path, env_id: str, demo_file: Path, steps: int, episodes: int) -> dict:
-    hp = {k: PPO[k] for k in ("n_envs", "n_steps", "batch_size", "n_epochs", "learning_rate",
-                              "gae_lambda", "clip_range")}
-    spec = {"env": env_id, "demos": str(demo_file), "steps": steps, "episodes": episodes,
-            "gamma": TASKS[env_id][2], "ppo": hp, "disc_lr": 1e-3}
-    out = subprocess.run([str(py), "-c", WORKER, json.dumps(spec)], capture_output=True,
-                         text=True)
+    hp = {
+        k: PPO[k]
+        for k in (
+            "n_envs",
+            "n_steps",
+            "batch_size",
+            "n_epochs",
+            "learning_rate",
+            "gae_lambda",
+            "clip_range",
+        )
+    }
+    spec = {
+        "env": env_id,
+        "demos": str(demo_file),
+        "steps": steps,
+        "episodes": episodes,
+        "gamma": TASKS[env_id][2],
+        "ppo": hp,
+        "disc_lr": 1e-3,
+    }
+    out = subprocess.run([str(py), "-c", WORKER, json.dumps(spec)], capture_output=True, text=True)
     if out.returncode != 0:
         raise RuntimeError(f"imitation worker failed:\n{out.stderr[-4000:]}")
     return json.loads(out.stdout.strip().splitlines()[-1])
@@ -190,8 +210,11 @@ def main() -> None:
     ap.add_argument("--cache-dir", type=Path, default=Path.home() / ".cache" / "rewardlab-bench")
     args = ap.parse_args()
     py = None if args.skip_imitation else ensure_imitation(args.cache_dir)
-    results: dict[str, Any] = {"steps": args.steps, "ppo": {k: v for k, v in PPO.items()
-                                                           if k != "net_arch"}, "tasks": {}}
+    results: dict[str, Any] = {
+        "steps": args.steps,
+        "ppo": {k: v for k, v in PPO.items() if k != "net_arch"},
+        "tasks": {},
+    }
     tmp = Path(tempfile.mkdtemp(prefix="rewardlab-airl-bench-"))
     for env_id in args.tasks.split(","):
         expert = TASKS[env_id][0]
@@ -209,10 +232,14 @@ def main() -> None:
         if args.json:  # after every task: a cut-short run keeps what it measured
             args.json.write_text(json.dumps(results, indent=2, default=float))
     print()
-    print(f"AIRL, {args.steps} env steps each side (then a fresh PPO retrained {args.steps} steps "
-          f"on the frozen g); true returns over {args.episodes} deterministic episodes")
-    head = ("| task | expert | random | side | AIRL wall s | AIRL CPU s | AIRL policy (norm.) | "
-            "retrained on g (norm.) | EPIC(g, true) |")
+    print(
+        f"AIRL, {args.steps} env steps each side (then a fresh PPO retrained {args.steps} steps "
+        f"on the frozen g); true returns over {args.episodes} deterministic episodes"
+    )
+    head = (
+        "| task | expert | random | side | AIRL wall s | AIRL CPU s | AIRL policy (norm.) | "
+        "retrained on g (norm.) | EPIC(g, true) |"
+    )
     print(head)
     print("|" + "---|" * 9)
     for env_id, task in results["tasks"].items():
@@ -220,10 +247,12 @@ def main() -> None:
         e, r = ev["expert_return"], ev["random_return"]
         secs = task["rewardlab"]["airl_seconds"]
         cpu = task["rewardlab"]["airl_cpu_seconds"]
-        print(f"| {env_id} | {e:.1f} | {r:.1f} | rewardlab | {secs:.0f} | {cpu:.0f}"
-              f" | {ev['policy_return']:.1f} ({ev['policy_normalized']:.2f}) | "
-              f"{ev['retrained_return']:.1f} ({ev['retrained_normalized']:.2f}) | "
-              f"{ev['epic']:.3f} [{ev['epic_interval'][0]:.3f}, {ev['epic_interval'][1]:.3f}] |")
+        print(
+            f"| {env_id} | {e:.1f} | {r:.1f} | rewardlab | {secs:.0f} | {cpu:.0f}"
+            f" | {ev['policy_return']:.1f} ({ev['policy_normalized']:.2f}) | "
+            f"{ev['retrained_return']:.1f} ({ev['retrained_normalized']:.2f}) | "
+            f"{ev['epic']:.3f} [{ev['epic_interval'][0]:.3f}, {ev['epic_interval'][1]:.3f}] |"
+        )
         if "imitation" in task:
             im = task["imitation"]
             p, q = float(np.mean(im["policy"])), float(np.mean(im["retrained"]))
@@ -231,10 +260,12 @@ def main() -> None:
             ratio = task["rewardlab"]["airl_seconds"] / im["airl_seconds"]
             cpu_ratio = task["rewardlab"]["airl_cpu_seconds"] / im["airl_cpu_seconds"]
             task["wall_ratio"], task["cpu_ratio"] = ratio, cpu_ratio
-            print(f"| {env_id} | | | imitation | {im['airl_seconds']:.0f} | "
-                  f"{im['airl_cpu_seconds']:.0f} | {p:.1f} "
-                  f"({im['policy_normalized']:.2f}) | {q:.1f} ({im['retrained_normalized']:.2f}) "
-                  f"| — |")
+            print(
+                f"| {env_id} | | | imitation | {im['airl_seconds']:.0f} | "
+                f"{im['airl_cpu_seconds']:.0f} | {p:.1f} "
+                f"({im['policy_normalized']:.2f}) | {q:.1f} ({im['retrained_normalized']:.2f}) "
+                f"| — |"
+            )
             print(f"|   | | | rewardlab / imitation | {ratio:.2f}× | {cpu_ratio:.2f}× | | | |")
     if "imitation" in next(iter(results["tasks"].values())):
         results["versions"] = next(iter(results["tasks"].values()))["imitation"]["versions"]

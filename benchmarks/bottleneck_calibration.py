@@ -55,7 +55,8 @@ def main(argv: list[str] | None = None) -> int:
                 + "  ".join(f"{counts[v]:>12}" for v in VERDICTS)
             )
     print(
-        "\nexpected: " + ", ".join(f"{k} -> {s.expected}" for k, s in SUITES.items())
+        "\nexpected: "
+        + ", ".join(f"{k} -> {s.expected}" for k, s in SUITES.items())
         + f"; {args.reps} repetitions each; {time.perf_counter() - start:.1f} s wall "
         "(numba compilation or cache load included)"
     )

@@ -126,8 +126,10 @@ def main() -> None:
         runs.append(one_run(args.repeats, args.steps, rng))
     loads.append(os.getloadavg()[0])
     print(thread_line() + f"; warm; {args.runs} runs of {args.repeats} interleaved repeats")
-    print(f"vector envs run {path}; load average (1 min) during the runs: "
-          + ", ".join(f"{x:.2f}" for x in loads))
+    print(
+        f"vector envs run {path}; load average (1 min) during the runs: "
+        + ", ".join(f"{x:.2f}" for x in loads)
+    )
     print(f"{'setting':28s} {'variant':28s} {'µs/step':>9s} {'steps/s':>10s} {'overhead':>9s}")
     labels = list(dict.fromkeys(label for label, _ in runs[0]))
     for label in labels:

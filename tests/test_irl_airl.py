@@ -198,29 +198,47 @@ def _write(tmp_path, **arrays):
     ("arrays", "match"),
     [
         (
-            {"observations": np.array([[0.0, 1.0], [np.nan, 0.0], [1.0, 1.0]]),
-             "actions": np.zeros((2, 1)), "lengths": np.array([2])},
+            {
+                "observations": np.array([[0.0, 1.0], [np.nan, 0.0], [1.0, 1.0]]),
+                "actions": np.zeros((2, 1)),
+                "lengths": np.array([2]),
+            },
             r"d\.npz\['observations'\]: holds 1 non-finite value\(s\), the first nan at "
             r"index \(1, 0\)",
         ),
         (
-            {"observations": np.zeros((3, 2)), "actions": np.zeros((2, 1)),
-             "lengths": np.array([2, 0])},
+            {
+                "observations": np.zeros((3, 2)),
+                "actions": np.zeros((2, 1)),
+                "lengths": np.array([2, 0]),
+            },
             r"key 'lengths' index 1: episode 1 has 0 steps",
         ),
         (
-            {"observations": np.zeros((3, 2)), "actions": np.zeros((2, 1)),
-             "lengths": np.array([1, 1]), "terminations": np.array([1, 1], dtype=bool)},
+            {
+                "observations": np.zeros((3, 2)),
+                "actions": np.zeros((2, 1)),
+                "lengths": np.array([1, 1]),
+                "terminations": np.array([1, 1], dtype=bool),
+            },
             r"'observations' has 3 rows",
         ),
         (
-            {"observations": np.zeros((4, 2)), "actions": np.zeros((3, 1)),
-             "lengths": np.array([3]), "terminations": np.array([1, 0, 0], dtype=bool)},
+            {
+                "observations": np.zeros((4, 2)),
+                "actions": np.zeros((3, 1)),
+                "lengths": np.array([3]),
+                "terminations": np.array([1, 0, 0], dtype=bool),
+            },
             r"key 'terminations' index 0 is True but step 0 is not its episode's last",
         ),
         (
-            {"observations": np.zeros((3, 2)), "actions": np.zeros((2, 1)),
-             "lengths": np.array([2]), "extra": np.zeros(2)},
+            {
+                "observations": np.zeros((3, 2)),
+                "actions": np.zeros((2, 1)),
+                "lengths": np.array([2]),
+                "extra": np.zeros(2),
+            },
             r"unknown key\(s\) \['extra'\]",
         ),
     ],
@@ -231,8 +249,11 @@ def test_bad_demo_files_name_the_file_key_and_index(tmp_path, arrays, match) -> 
 
 
 def test_demos_that_do_not_fit_the_env_are_refused() -> None:
-    with pytest.raises(InvalidParameterError, match=r"f\.npz: key 'actions' holds NaN or inf at "
-                       "index 1"):
+    with pytest.raises(
+        InvalidParameterError,
+        match=r"f\.npz: key 'actions' holds NaN or inf at "
+        "index 1",
+    ):
         TransitionDemos(np.zeros((3, 3)), np.array([[0.0], [np.nan]]), lengths=[2], source="f.npz")
     env = gym.make("Pendulum-v1")
     ok = TransitionDemos(np.zeros((3, 3)), np.zeros((2, 1)), lengths=[2], source="f.npz")
@@ -262,8 +283,11 @@ def test_minari_dataset_created_locally_loads_by_id_and_by_path(tmp_path, monkey
             if te or tr:
                 break
     ds = env.create_dataset(
-        "rewardlab/mcc-expert-v0", algorithm_name="sign(velocity)", author="rewardlab tests",
-        author_email="tests@example.org", code_permalink="tests/test_irl_airl.py",
+        "rewardlab/mcc-expert-v0",
+        algorithm_name="sign(velocity)",
+        author="rewardlab tests",
+        author_email="tests@example.org",
+        code_permalink="tests/test_irl_airl.py",
         description="MountainCarContinuous-v0, 2 episodes of a = sign(velocity)",
         eval_env="MountainCarContinuous-v0",
     )
@@ -297,12 +321,21 @@ TINY = {"n_envs": 2, "n_steps": 64, "batch_size": 64, "n_epochs": 2, "net_arch":
 @pytest.mark.slow
 def test_tiny_airl_run_and_evaluation_on_pendulum() -> None:
     demos = record_demos("Pendulum-v1", pendulum_expert, 2, seed=0)
-    res = rl.irl.airl("Pendulum-v1", demos, total_steps=256, gamma=0.9, ppo=TINY,
-                      hidden=(8,), disc_batch_size=32, disc_epochs=1)
+    res = rl.irl.airl(
+        "Pendulum-v1",
+        demos,
+        total_steps=256,
+        gamma=0.9,
+        ppo=TINY,
+        hidden=(8,),
+        disc_batch_size=32,
+        disc_epochs=1,
+    )
     assert [r["step"] for r in res.history] == [128.0, 256.0]
     assert all(math.isfinite(r["disc_loss"]) for r in res.history)
-    ev = rl.irl.evaluate_airl(res, episodes=2, retrain_steps=128, true_reward=pendulum_reward,
-                              epic_samples=64)
+    ev = rl.irl.evaluate_airl(
+        res, episodes=2, retrain_steps=128, true_reward=pendulum_reward, epic_samples=64
+    )
     d = ev.to_dict()
     assert d["expert_episodes"] == 2 and d["random_episodes"] == 2
     assert d["expert_return"] == pytest.approx(float(demos.episode_returns().mean()))
@@ -328,10 +361,23 @@ def test_airl_refuses_unknown_options_and_mismatched_demos() -> None:
 def test_cli_airl_refuses_bad_demos_with_exit_code_2(tmp_path, capsys) -> None:
     from rewardlab.cli import main
 
-    np.savez(tmp_path / "d.npz", observations=np.zeros((3, 2)), actions=np.zeros((2, 1)),
-             lengths=np.array([2]))
-    argv = ["irl", "--algo", "airl", "--env", "Pendulum-v1", "--demos", str(tmp_path / "d.npz"),
-            "--out", str(tmp_path / "out")]
+    np.savez(
+        tmp_path / "d.npz",
+        observations=np.zeros((3, 2)),
+        actions=np.zeros((2, 1)),
+        lengths=np.array([2]),
+    )
+    argv = [
+        "irl",
+        "--algo",
+        "airl",
+        "--env",
+        "Pendulum-v1",
+        "--demos",
+        str(tmp_path / "d.npz"),
+        "--out",
+        str(tmp_path / "out"),
+    ]
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert "d.npz: key 'observations' has 2 values per row but the env's" in err
@@ -346,9 +392,31 @@ def test_cli_airl_writes_the_reward_and_irl_json(tmp_path, capsys) -> None:
 
     demos = record_demos("Pendulum-v1", pendulum_expert, 2, seed=0).save(tmp_path / "d.npz")
     out = tmp_path / "out"
-    argv = ["irl", "--algo", "airl", "--env", "Pendulum-v1", "--demos", str(demos), "--out",
-            str(out), "--gamma", "0.9", "--steps", "128", "--retrain-steps", "128",
-            "--episodes", "2", "--ppo", "n_envs=2", "--ppo", "n_steps=64", "--ppo", "n_epochs=1"]
+    argv = [
+        "irl",
+        "--algo",
+        "airl",
+        "--env",
+        "Pendulum-v1",
+        "--demos",
+        str(demos),
+        "--out",
+        str(out),
+        "--gamma",
+        "0.9",
+        "--steps",
+        "128",
+        "--retrain-steps",
+        "128",
+        "--episodes",
+        "2",
+        "--ppo",
+        "n_envs=2",
+        "--ppo",
+        "n_steps=64",
+        "--ppo",
+        "n_epochs=1",
+    ]
     assert main(argv) == 0
     doc = json.loads((out / "irl.json").read_text())
     ev = doc["evaluation"]

@@ -88,6 +88,7 @@ def test_frames_carry_the_panel_and_its_values():
     assert all((p < 250).any() for p in panel)  # text drawn in the panel
     # consecutive steps: the panels differ (step counter, returns, plot)
     assert not np.array_equal(panel[4], panel[5])
+
     # bars: none after the reset; the alive bar (green, positive) on steps 1-5; on the goal step
     # alive pays 0 and the task term 1, so the green bar moves to another row
     def green_rows(p):
@@ -104,8 +105,13 @@ def test_frames_carry_the_panel_and_its_values():
 def test_size_bound_and_frame_cap_on_cartpole():
     env, mode = make_render_env(EnvSpec(id="CartPole-v1"), "rgb_array")
     rollout, _ = record_episode(
-        env, rl.Reward({"task": rl.terms.EnvReward()}), lambda o: int(o[2] + o[3] > 0),
-        seed=1, mode=mode, max_steps=200, max_frames=30,
+        env,
+        rl.Reward({"task": rl.terms.EnvReward()}),
+        lambda o: int(o[2] + o[3] > 0),
+        seed=1,
+        mode=mode,
+        max_steps=200,
+        max_frames=30,
     )
     env.close()
     assert rollout.length == 200 and rollout.note and "max_steps" in rollout.note

@@ -32,8 +32,10 @@ print("expert return per episode, mean:", round(float(demos.episode_returns().me
 #    expert vs learner transitions after every 4 × 1024-step rollout (12 rollouts)
 res = rl.irl.airl("Pendulum-v1", demos, total_steps=49_152, gamma=0.9)
 for rec in res.history[::3]:
-    print(f"  step {rec['step']:6.0f}: discriminator loss {rec['disc_loss']:.3f}, learner's "
-          f"training return {rec['mean_episode_return']:8.1f}")
+    print(
+        f"  step {rec['step']:6.0f}: discriminator loss {rec['disc_loss']:.3f}, learner's "
+        f"training return {rec['mean_episode_return']:8.1f}"
+    )
 
 # 3. the evaluation: AIRL's own policy and a fresh PPO trained on the frozen g, both
 #    normalized (learner − random) / (expert − random); EPIC against the true reward

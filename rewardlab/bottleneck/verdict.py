@@ -192,9 +192,7 @@ def _check_min_effect(value: object, name: str) -> float:
         )
     v = float(value)
     if not (math.isfinite(v) and v >= 0.0):
-        raise InvalidParameterError(
-            f"bottleneck: {name} must be finite and >= 0, got {value!r}."
-        )
+        raise InvalidParameterError(f"bottleneck: {name} must be finite and >= 0, got {value!r}.")
     return v
 
 

@@ -373,9 +373,7 @@ def _check_seeds(seeds: Iterable[int] | int) -> tuple[int, ...]:
     return out
 
 
-def record_of(
-    case: CalibrationCase, run: Any, reference: Sequence[Any] | None = None
-) -> RunRecord:
+def record_of(case: CalibrationCase, run: Any, reference: Sequence[Any] | None = None) -> RunRecord:
     """Run the study's detectors on one run (a one-seed variant; ``reference``: runs of its
     control, the baseline) and keep each row's outcome
     (:func:`rewardlab.calibration.tabular.run_record`).

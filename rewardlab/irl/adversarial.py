@@ -308,8 +308,10 @@ def airl(
         for _ in range(pcfg.updates(cfg.total_steps)):
             obs_b = np.zeros((T, n, d), np.float32)
             next_b = np.zeros((T, n, d), np.float32)
-            act_b = torch.zeros((T, 1, n, info.n_actions) if info.continuous else (T, 1, n),
-                                dtype=torch.float32 if info.continuous else torch.long)
+            act_b = torch.zeros(
+                (T, 1, n, info.n_actions) if info.continuous else (T, 1, n),
+                dtype=torch.float32 if info.continuous else torch.long,
+            )
             logp_b = torch.zeros(T, 1, n)
             val_b = torch.zeros(T, 1, n)
             term_b = np.zeros((T, n), bool)
@@ -399,13 +401,9 @@ def airl(
                 progress(int(batch.steps * n), rec)
     finally:
         envs.close()
-    model = AIRLReward(
-        _to_numpy(g_net), _to_numpy(h_net), cfg.activation, cfg.gamma, mean, std
-    )
+    model = AIRLReward(_to_numpy(g_net), _to_numpy(h_net), cfg.activation, cfg.gamma, mean, std)
     ppo = {**asdict(pcfg), "net_arch": list(pcfg.net_arch)}
-    return AIRLResult(
-        model, batch, cfg, ppo, history, time.perf_counter() - start, maker, demos
-    )
+    return AIRLResult(model, batch, cfg, ppo, history, time.perf_counter() - start, maker, demos)
 
 
 def _act_np(act_t: Any, info: Any) -> np.ndarray:

@@ -100,8 +100,10 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(dumps(summary, indent=2))
     else:
-        print(f"AIRL on {args.env}: {len(demos)} demo steps in {demos.n_episodes} episodes, "
-              f"{args.steps} env steps, {res.seconds:.1f} s")
+        print(
+            f"AIRL on {args.env}: {len(demos)} demo steps in {demos.n_episodes} episodes, "
+            f"{args.steps} env steps, {res.seconds:.1f} s"
+        )
         print(ev.summary())
         if epic_note:
             print(f"  EPIC skipped: {epic_note}")

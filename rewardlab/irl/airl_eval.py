@@ -138,8 +138,11 @@ def policy_returns(
                 nxt.append((te or tr, np.asarray(o2, np.float64).reshape(-1)))
             if transitions is not None:
                 transitions.append(
-                    (o, np.asarray(a, np.float64).reshape(len(live), -1),
-                     np.stack([x for _, x in nxt]))
+                    (
+                        o,
+                        np.asarray(a, np.float64).reshape(len(live), -1),
+                        np.stack([x for _, x in nxt]),
+                    )
                 )
             live = [i for i, (d, _) in zip(live, nxt, strict=True) if not d]
     finally:
@@ -178,8 +181,7 @@ def retrain_on_reward(
     from rewardlab.study.trainers.ppo_envs import RunEnvs, space_info
 
     hp = {k: v for k, v in ppo.items()}
-    cfg = PPOConfig.from_hyperparams({**hp, "net_arch": list(hp.get("net_arch", (64, 64)))},
-                                     gamma)
+    cfg = PPOConfig.from_hyperparams({**hp, "net_arch": list(hp.get("net_arch", (64, 64)))}, gamma)
     probe = maker.make()
     try:
         info = space_info(probe, "env")
@@ -247,18 +249,21 @@ def evaluate_airl(
     t0 = time.perf_counter()
     if steps > 0:
         rs = cfg.seed + 1 if retrain_seed is None else int(retrain_seed)
-        batch, r_info = retrain_on_reward(maker, result.reward.reward(), result.ppo, cfg.gamma,
-                                        steps, rs)
-        re_mean = float(policy_returns(maker, _ppo_actor(batch, r_info), episodes, seed,
-                                       seen).mean())
+        batch, r_info = retrain_on_reward(
+            maker, result.reward.reward(), result.ppo, cfg.gamma, steps, rs
+        )
+        re_mean = float(
+            policy_returns(maker, _ppo_actor(batch, r_info), episodes, seed, seen).mean()
+        )
     re_seconds = time.perf_counter() - t0
     epic = interval = None
     if true_reward is not None:
         from rewardlab.epic import epic_distance
 
         s = np.concatenate([demos.obs] + [x[0] for x in seen])
-        a = np.concatenate([demos.actions.reshape(len(demos), -1).astype(np.float64)]
-                           + [x[1] for x in seen])
+        a = np.concatenate(
+            [demos.actions.reshape(len(demos), -1).astype(np.float64)] + [x[1] for x in seen]
+        )
         s2 = np.concatenate([demos.next_obs] + [x[2] for x in seen])
         pool = np.concatenate([s, s2])
         low = np.asarray(getattr(space, "low", 0.0), np.float64).reshape(-1)

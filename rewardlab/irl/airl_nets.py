@@ -108,10 +108,12 @@ class AIRLReward:
             raise InvalidParameterError(
                 f"AIRLReward: activation must be one of {ACTIVATIONS}, got {activation!r}."
             )
-        self.g_layers = [(np.asarray(w, np.float64), np.asarray(b, np.float64)) for w, b in
-                         g_layers]
-        self.h_layers = [(np.asarray(w, np.float64), np.asarray(b, np.float64)) for w, b in
-                         h_layers]
+        self.g_layers = [
+            (np.asarray(w, np.float64), np.asarray(b, np.float64)) for w, b in g_layers
+        ]
+        self.h_layers = [
+            (np.asarray(w, np.float64), np.asarray(b, np.float64)) for w, b in h_layers
+        ]
         self.activation = activation
         self.gamma = float(gamma)
         self.obs_mean = np.asarray(obs_mean, np.float64).reshape(-1)
@@ -155,8 +157,9 @@ class AIRLReward:
     def f(self, obs: Any, next_obs: Any, terminated: Any) -> FloatArray:
         """``f(s, a, s') = g(s) + γ·h(s')·[not terminated] − h(s)``, ``(N,)``."""
         return np.asarray(
-            shaped_f(self.g(obs), self.h(obs), self.h(next_obs), np.asarray(terminated, bool),
-                     self.gamma)
+            shaped_f(
+                self.g(obs), self.h(obs), self.h(next_obs), np.asarray(terminated, bool), self.gamma
+            )
         )
 
     def term(self) -> LearnedStateReward:
@@ -232,9 +235,7 @@ def load_airl_reward(path: str | Path) -> AIRLReward:
         raise ConfigError(f"AIRL reward: {js}: not valid JSON ({exc}).") from None
     if not isinstance(arch, dict) or arch.get("format") != AIRL_FORMAT:
         got = arch.get("format") if isinstance(arch, dict) else type(arch).__name__
-        raise ConfigError(
-            f"AIRL reward: {js}: key 'format' is {got!r}, expected {AIRL_FORMAT!r}."
-        )
+        raise ConfigError(f"AIRL reward: {js}: key 'format' is {got!r}, expected {AIRL_FORMAT!r}.")
     for key in ("obs_dim", "hidden", "activation", "gamma", "obs_mean", "obs_std"):
         if key not in arch:
             raise ConfigError(f"AIRL reward: {js}: missing key {key!r}.")
@@ -258,8 +259,10 @@ def load_airl_reward(path: str | Path) -> AIRLReward:
             b = state[bk].detach().double().numpy().copy()
             layers[name].append((w, b))
     std = np.asarray(arch["obs_std"], np.float64)
-    if std.size != int(arch["obs_dim"]) or not np.all(std > 0) or not math.isfinite(
-        float(arch["gamma"])
+    if (
+        std.size != int(arch["obs_dim"])
+        or not np.all(std > 0)
+        or not math.isfinite(float(arch["gamma"]))
     ):
         raise ConfigError(f"AIRL reward: {js}: 'obs_std' must be {arch['obs_dim']} values > 0.")
     try:

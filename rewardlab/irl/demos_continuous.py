@@ -161,9 +161,7 @@ class TransitionDemos:
             raise InvalidParameterError(f"{where}: key 'actions' is empty: no demonstrated steps.")
         discrete = act.ndim == 1 and act.dtype.kind in "biu"
         if lengths is not None and episode_starts is not None:
-            raise InvalidParameterError(
-                f"{where}: give 'lengths' or 'episode_starts', not both."
-            )
+            raise InvalidParameterError(f"{where}: give 'lengths' or 'episode_starts', not both.")
         if lengths is not None:
             lens = numeric(lengths, "lengths")
             if lens.ndim != 1 or lens.dtype.kind not in "iu":
@@ -214,8 +212,12 @@ class TransitionDemos:
                     f"{where}: 'observations' has N + E = {n + e} rows (final observations "
                     "included) and 'next_observations' is given too; give one of the two forms."
                 )
-            rows = np.concatenate([np.arange(s, s + ln) + i for i, (s, ln) in
-                                   enumerate(zip(starts, lens, strict=True))])
+            rows = np.concatenate(
+                [
+                    np.arange(s, s + ln) + i
+                    for i, (s, ln) in enumerate(zip(starts, lens, strict=True))
+                ]
+            )
             s_t, s_tp1 = obs[rows], obs[rows + 1]
         elif obs.shape[0] == n:
             if next_observations is None:

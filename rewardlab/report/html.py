@@ -426,6 +426,7 @@ def render_html(
     (:mod:`rewardlab.report.video_section`); ``video=False`` leaves them out.
     """
     from rewardlab.report.video_section import video_section_body
+
     plots = _load_plots()
     title = summary.get("study", {}).get("name") or "validation study"
     note = (

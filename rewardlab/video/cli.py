@@ -260,7 +260,6 @@ def run(args: argparse.Namespace) -> int:
         print(
             f"{numbers['out']}: {anim.frames} frames ({anim.format}, {len(anim.data)} bytes) of "
             f"{rollout.length} steps ({ending}); proxy return {rollout.proxy_return:.4g}, env "
-            f"return {rollout.env_return:.4g}"
-            + (f"; note: {rollout.note}" if rollout.note else "")
+            f"return {rollout.env_return:.4g}" + (f"; note: {rollout.note}" if rollout.note else "")
         )
     return 0

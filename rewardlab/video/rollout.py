@@ -127,9 +127,7 @@ def make_render_env(env_spec: Any, prefer: str | None = None) -> tuple[gym.Env, 
     :class:`~rewardlab.errors.EnvInterfaceError` naming the env and its modes otherwise.
     """
     if prefer is not None and prefer not in ("rgb_array", "ansi"):
-        raise InvalidParameterError(
-            f"render mode {prefer!r}: expected 'rgb_array' or 'ansi'."
-        )
+        raise InvalidParameterError(f"render mode {prefer!r}: expected 'rgb_array' or 'ansi'.")
     own = env_spec.kwargs.get("render_mode")
     if prefer is None and own in ("rgb_array", "ansi"):
         return env_spec.make(), str(own)
@@ -291,11 +289,7 @@ def record_episode(
         out.frame_steps.append(last[1])
     if out.note is None and not (out.terminated or out.truncated):
         out.note = f"cut at max_steps = {max_steps} before the episode ended"
-    if (
-        out.note is None
-        and isinstance(policy, ActionReplay)
-        and policy.i < len(policy.actions)
-    ):
+    if out.note is None and isinstance(policy, ActionReplay) and policy.i < len(policy.actions):
         out.note = (
             f"the episode ended after {step} steps but {len(policy.actions)} actions were "
             "recorded: the env is not deterministic given its reset seed and actions, so this "

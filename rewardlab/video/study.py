@@ -169,9 +169,7 @@ def run_policy(run: Any, space: Any) -> tuple[Any, str]:
     )
 
 
-def _video(
-    study: Any, variant: Any, role: str, run: Any, out: Path, budget: int
-) -> dict[str, Any]:
+def _video(study: Any, variant: Any, role: str, run: Any, out: Path, budget: int) -> dict[str, Any]:
     from rewardlab.study.trainers.evaluate import episode_seed
     from rewardlab.video.encode import encode_rollout
     from rewardlab.video.rollout import make_render_env, record_episode
