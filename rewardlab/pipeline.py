@@ -161,7 +161,7 @@ class RewardPipeline:
         self._own_norm: ReturnScaling | RewardZScore | None = (
             normalize if isinstance(normalize, (ReturnScaling, RewardZScore)) else None
         )
-        self.clip = None if clip is None else check_bounds(clip, "clip")
+        self._clip = None if clip is None else check_bounds(clip, "clip")
         self._shaping = reward.shaping_terms()
         self._needs_prev = any(not term.markovian for term in reward.values())
         self._names = reward.names
@@ -175,6 +175,18 @@ class RewardPipeline:
         self._fused: FusedStep | None = None
         self._fuse = False
         self.takes_plain_action = False
+
+    @property
+    def clip(self) -> tuple[float, float] | None:
+        """The ``(low, high)`` bounds applied last, or None; settable (checked, and taken by the
+        fused step from its next call on, as by the NumPy path)."""
+        return self._clip
+
+    @clip.setter
+    def clip(self, clip: tuple[float, float] | None) -> None:
+        self._clip = None if clip is None else check_bounds(clip, "clip")
+        if getattr(self, "_fused", None) is not None:
+            self._fused.set_clip(self._clip)
 
     @property
     def names(self) -> list[str]:
@@ -340,8 +352,9 @@ class RewardPipeline:
             reward = own.step(raw, terminated, truncated, None if all_valid else valid)
         elif self.normalizer is not None:
             reward = self._user_normalize(raw, terminated, truncated, None if all_valid else valid)
-        if self.clip is not None:
-            reward = np.minimum(np.maximum(reward, self.clip[0]), self.clip[1])
+        clip = self._clip
+        if clip is not None:
+            reward = np.minimum(np.maximum(reward, clip[0]), clip[1])
         self._sums += matrix
         self.global_step += 1
         if self._needs_prev:
@@ -440,8 +453,9 @@ class RewardPipeline:
             ).item()
         else:
             reward = raw
-        if self.clip is not None:
-            reward = min(max(reward, self.clip[0]), self.clip[1])
+        clip = self._clip
+        if clip is not None:
+            reward = min(max(reward, clip[0]), clip[1])
         sums = self._sums1
         if sums is None:
             sums = self._sums[:, 0].tolist()

@@ -139,6 +139,10 @@ class FusedStep:
         else:
             self._norm_const = (1.0, 1.0, 0.0, 0.0, False)
             self._mode = 0
+        self.set_clip(clip)
+
+    def set_clip(self, clip: tuple[float, float] | None) -> None:
+        """Use ``clip`` (checked bounds, or None) from the next step on."""
         clip_args = (clip[0], clip[1], True) if clip is not None else (0.0, 0.0, False)
         # the kernel's trailing arguments, the same objects every step
         self._plan_args = (

@@ -309,3 +309,24 @@ def test_rl_wrap_takes_the_engine_and_both_give_the_same_numbers():
                 m = i1["_episode_reward_terms"]
                 np.testing.assert_allclose(v[m], i2["episode_reward_terms"][name][m], rtol=1e-12)
     assert ends >= 2
+
+
+def test_clip_set_after_the_first_step_reaches_the_fused_step() -> None:
+    """``pipeline.clip`` set between steps is applied from the next step, on both paths."""
+    rewards = []
+    for engine in ("numba", "numpy"):
+        pipe = RewardPipeline(rl.Reward({"task": rl.terms.EnvReward()}), engine=engine)
+        pipe.bind(3)
+        obs = np.zeros((3, 2))
+        no = np.zeros(3, dtype=bool)
+        env_r = np.array([-5.0, 0.5, 5.0])
+        first = pipe.step(
+            obs, np.zeros(3, dtype=np.int64), obs, env_r, no, no, InfoView({}, "vector", 3)
+        )
+        pipe.clip = (-1.0, 1.0)
+        second = pipe.step(
+            obs, np.zeros(3, dtype=np.int64), obs, env_r, no, no, InfoView({}, "vector", 3)
+        )
+        assert pipe.uses_fused_step is (engine == "numba")
+        rewards.append((first.reward.tolist(), second.reward.tolist()))
+    assert rewards[0] == rewards[1] == ([-5.0, 0.5, 5.0], [-1.0, 0.5, 1.0])
