@@ -5,11 +5,14 @@ Measures steps per second of
   * the env wrapped by rewardlab with env reward + potential shaping + action cost + ReturnScaling,
   * the env wrapped by Gymnasium's own NormalizeReward alone (for comparison),
 on (a) a single CartPole-v1 and (b) Gymnasium's native vector CartPole with 8 and 256 envs.
-Fair by construction (``benchmarks/timing.py``): the variants are interleaved in every repeat
-(the order rotates between repeats), all run in one process on one BLAS/OpenMP thread, each
-replays the same actions from the same seed, and all are warm (one untimed pass of each first).
-Medians are reported with the overhead ratio ``time(wrapped) / time(raw) − 1``. Timing is not a
-test: these machines are shared and noisy.
+Fair by construction: all variants run in one process on one BLAS/OpenMP thread
+(``benchmarks/timing.py``), each replays the same actions from the same seed, all are warm (one
+untimed repeat first), and they are interleaved at a fine grain: each repeat is cut into chunks
+of a few hundred steps and every chunk runs every variant once, in an order that rotates from
+chunk to chunk, so a change of load on a shared machine reaches all of them alike. The garbage
+collector is disabled during each repeat (as ``timeit`` does). Medians are reported with the
+overhead ratio ``time(wrapped) / time(raw) − 1``. Timing is not a test: these machines are
+shared and noisy.
 
 Prints a table of medians over ``--runs`` whole runs and every run's overhead.
 
@@ -18,14 +21,18 @@ Run: python benchmarks/wrapper_overhead.py [--runs 3] [--repeats 7] [--steps 200
 
 from __future__ import annotations
 
-from timing import interleaved, medians, pin_threads, thread_line
+from timing import pin_threads, thread_line
 
 pin_threads(1)  # before numpy
 
 import argparse  # noqa: E402
+import gc  # noqa: E402
 import os  # noqa: E402
 import statistics  # noqa: E402
+import time  # noqa: E402
 import warnings  # noqa: E402
+from collections.abc import Callable  # noqa: E402
+from typing import Any  # noqa: E402
 
 import gymnasium as gym  # noqa: E402
 import numpy as np  # noqa: E402
@@ -66,8 +73,7 @@ def make_vector(kind: str, n: int) -> gym.vector.VectorEnv:
     return envs
 
 
-def time_single(env: gym.Env, actions: list[int]) -> None:
-    env.reset(seed=0)
+def single_chunk(env: gym.Env, actions: list[int]) -> None:
     step = env.step
     for a in actions:
         _, _, terminated, truncated, _ = step(a)
@@ -75,11 +81,47 @@ def time_single(env: gym.Env, actions: list[int]) -> None:
             env.reset()
 
 
-def time_vector(envs: gym.vector.VectorEnv, actions: np.ndarray) -> None:
-    envs.reset(seed=0)
+def vector_chunk(envs: gym.vector.VectorEnv, actions: np.ndarray) -> None:
     step = envs.step
     for a in actions:
         step(a)
+
+
+def chunked_interleaved(
+    envs: dict[str, Any], chunk: Callable[[Any, Any], None], actions: Any, repeats: int, width: int
+) -> dict[str, float]:
+    """Median seconds per repeat of every side, interleaved at the grain of ``width`` steps.
+
+    Every repeat resets each env with seed 0 and replays the same ``actions``, cut into chunks of
+    ``width`` steps; each chunk runs every side once, in an order that rotates from chunk to
+    chunk, and each side's repeat time is the sum of its chunks. A load change on the shared
+    machine then reaches every side within milliseconds, not seconds apart. The garbage
+    collector is collected before and disabled during each repeat (as ``timeit`` does): a
+    full collection of the process's large heap otherwise lands on whichever side happens to
+    trigger it. One untimed repeat first (warm).
+    """
+    names = list(envs)
+    times: dict[str, list[float]] = {k: [] for k in names}
+    cuts = [actions[i : i + width] for i in range(0, len(actions), width)]
+    for rep in range(repeats + 1):
+        for name in names:
+            envs[name].reset(seed=0)
+        total = dict.fromkeys(names, 0.0)
+        gc.collect()
+        gc.disable()
+        try:
+            for c, part in enumerate(cuts):
+                k = (rep + c) % len(names)
+                for name in names[k:] + names[:k]:
+                    t0 = time.perf_counter()
+                    chunk(envs[name], part)
+                    total[name] += time.perf_counter() - t0
+        finally:
+            gc.enable()
+        if rep:  # the first repeat warms every side
+            for name in names:
+                times[name].append(total[name])
+    return {k: statistics.median(v) for k, v in times.items()}
 
 
 def one_run(repeats: int, steps_single: int, rng: np.random.Generator) -> dict:
@@ -92,14 +134,13 @@ def one_run(repeats: int, steps_single: int, rng: np.random.Generator) -> dict:
     ]
     for label, n, steps in settings:
         if n is None:
-            actions = rng.integers(0, 2, size=steps).tolist()
-            envs = {k: make_single(k) for k in KINDS}
-            sides = {k: (lambda e=envs[k], a=actions: time_single(e, a)) for k in KINDS}
+            actions: Any = rng.integers(0, 2, size=steps).tolist()
+            envs: dict[str, Any] = {k: make_single(k) for k in KINDS}
+            med = chunked_interleaved(envs, single_chunk, actions, repeats, width=500)
         else:
             actions = rng.integers(0, 2, size=(steps, n))
-            venvs = {k: make_vector(k, n) for k in KINDS}
-            sides = {k: (lambda e=venvs[k], a=actions: time_vector(e, a)) for k in KINDS}
-        med = medians(interleaved(sides, repeats=repeats, warmup=1))
+            envs = {k: make_vector(k, n) for k in KINDS}
+            med = chunked_interleaved(envs, vector_chunk, actions, repeats, width=max(4000 // n, 4))
         for k in KINDS:
             out[(label, k)] = med[k] / steps * 1e6
     return out
