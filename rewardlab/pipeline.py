@@ -185,8 +185,9 @@ class RewardPipeline:
     @clip.setter
     def clip(self, clip: tuple[float, float] | None) -> None:
         self._clip = None if clip is None else check_bounds(clip, "clip")
-        if getattr(self, "_fused", None) is not None:
-            self._fused.set_clip(self._clip)
+        fused: FusedStep | None = getattr(self, "_fused", None)
+        if fused is not None:
+            fused.set_clip(self._clip)
 
     @property
     def names(self) -> list[str]:

@@ -130,25 +130,31 @@ class FusedStep:
         self._out_shape = (2 * k_terms + 4, n)
         self._n_shape = (n,)
         self._norm = normalizer if isinstance(normalizer, ReturnScaling) else None
-        nc: tuple[bool, float, float] = (False, 0.0, 0.0)
+        # the plan's constants, packed once into the kernel's iplan and fplan (see there)
+        mode, norm_clip, norm_fixed = 0, 0, [1.0, 1.0, 0.0, 0.0]
         if self._norm is not None:
             bounds = self._norm.clip
-            nc = (True, *bounds) if bounds is not None else nc
-            self._norm_const = (self._norm.gamma, self._norm.epsilon, *nc[1:], nc[0])
-            self._mode = _MODES[self._norm.semantics]
-        else:
-            self._norm_const = (1.0, 1.0, 0.0, 0.0, False)
-            self._mode = 0
+            mode = _MODES[self._norm.semantics]
+            norm_clip = int(bounds is not None)
+            lo_hi = [float(bounds[0]), float(bounds[1])] if bounds is not None else [0.0, 0.0]
+            norm_fixed = [self._norm.gamma, self._norm.epsilon, *lo_hi]
+        self._iplan = np.array(
+            [mode, norm_clip, 0, *slots, *self._table_len.tolist()], dtype=np.int64
+        )
+        self._fplan = np.array(
+            [*norm_fixed, 0.0, 0.0, *self._weights.tolist(), *self._gammas.tolist()],
+            dtype=np.float64,
+        )
+        assert self._iplan.size == kernel.IPLAN_FIXED + k_terms + self._table_len.size
+        assert self._fplan.size == kernel.FPLAN_FIXED + k_terms + n_shaping
+        # the kernel's trailing arguments, the same objects every step
+        self._plan_args = (self._phi, self._ok, self._table, self._iplan, self._fplan)
         self.set_clip(clip)
 
     def set_clip(self, clip: tuple[float, float] | None) -> None:
         """Use ``clip`` (checked bounds, or None) from the next step on."""
-        clip_args = (clip[0], clip[1], True) if clip is not None else (0.0, 0.0, False)
-        # the kernel's trailing arguments, the same objects every step
-        self._plan_args = (
-            self._slots, self._weights, self._phi, self._ok, self._gammas, self._table,
-            self._table_len, self._mode, *self._norm_const, *clip_args,
-        )  # fmt: skip
+        self._iplan[2] = clip is not None
+        self._fplan[4:6] = clip if clip is not None else (0.0, 0.0)
 
     def step(
         self,
@@ -198,6 +204,7 @@ class FusedStep:
         phi_next = phi_eval = phi
         if self._shaping:
             phis, evals = [], []
+            evaluated = False  # whether any Φ(s_t) was evaluated (else the caches hold all)
             for s, (name, shaping, cache) in enumerate(self._shaping):
                 try:
                     if cache.values is not self._phi_rows[s]:  # a NumPy path rebound it
@@ -205,6 +212,7 @@ class FusedStep:
                         cache.values = self._phi_rows[s]
                     if not cache.all_ok and np.count_nonzero(~cache.ok & ok_rows):
                         evals.append(shaping.evaluate(obs, t, t.shape[0]))
+                        evaluated = True
                     else:
                         evals.append(cache.values)
                     phis.append(shaping.evaluate_next(next_obs, t, ok_rows, all_valid))
@@ -215,11 +223,14 @@ class FusedStep:
                     if failure is err:
                         raise
                     raise failure from err
+            # phi_eval is read only where a cache lacks Φ(s_t); when none was evaluated, every
+            # row of evals is the cache's own row of phi, so phi itself serves
             if len(phis) == 1:
                 phi_next = phis[0].reshape(self._row_shape)
-                phi_eval = evals[0].reshape(self._row_shape)
+                phi_eval = evals[0].reshape(self._row_shape) if evaluated else phi
             else:
-                phi_next, phi_eval = np.stack(phis), np.stack(evals)
+                phi_next = np.stack(phis)
+                phi_eval = np.stack(evals) if evaluated else phi
         norm = self._norm
         if norm is not None:
             g, mean, var, count, frozen = norm.kernel_state(t.shape[0])

@@ -38,6 +38,9 @@ GIVEN, ENV_REWARD, SHAPING, ACTION_TABLE = 0, 1, 2, 3
 NO_NORM, GYMNASIUM, SB3, EPISODIC = 0, 1, 2, 3
 # status codes
 OK, NONFINITE, BAD_ACTION, STATS_OVERFLOW = 0, 1, 2, 3
+# leading entries of the packed plan: iplan [norm_mode, norm_clip, has_clip], fplan [norm_gamma,
+# epsilon, norm_lo, norm_hi, clip_lo, clip_hi]; the per-term and per-table entries follow
+IPLAN_FIXED, FPLAN_FIXED = 3, 6
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
@@ -124,22 +127,11 @@ def fused_step(
     frozen,
     terms_given,
     # the plan: the same objects every step
-    slots,
-    weights,
     phi,
     ok,
-    gammas,
     tables,
-    table_len,
-    norm_mode,
-    norm_gamma,
-    epsilon,
-    norm_lo,
-    norm_hi,
-    norm_clip,
-    clip_lo,
-    clip_hi,
-    has_clip,
+    iplan,
+    fplan,
 ):
     """One batched pipeline step; returns ``(status, n_done, where, mean, var, count)``.
 
@@ -154,9 +146,25 @@ def fused_step(
     statistics are the non-finite ones); on any status but OK nothing has been changed. With
     ``terms_given`` the term rows and the total are taken as they are (the caller replaced
     non-finite values). ``(mean, var, count)`` are the normalizer's statistics, returned updated.
+
+    The plan's constants come packed in two arrays built once (each argument costs numba's
+    dispatcher about 0.1 µs per call): ``iplan`` (int64) holds ``[norm_mode, norm_clip,
+    has_clip, slots (K), table_len (T)]`` and ``fplan`` (float64) ``[norm_gamma, epsilon,
+    norm_lo, norm_hi, clip_lo, clip_hi, weights (K), gammas (S)]`` (:data:`IPLAN_FIXED` and
+    :data:`FPLAN_FIXED` leading entries).
     """
     k_terms = kinds.shape[0]
     n = env_reward.shape[0]
+    norm_mode = iplan[0]
+    norm_clip = iplan[1] != 0
+    has_clip = iplan[2] != 0
+    slots = iplan[IPLAN_FIXED : IPLAN_FIXED + k_terms]
+    table_len = iplan[IPLAN_FIXED + k_terms :]
+    norm_gamma, epsilon = fplan[0], fplan[1]
+    norm_lo, norm_hi = fplan[2], fplan[3]
+    clip_lo, clip_hi = fplan[4], fplan[5]
+    weights = fplan[FPLAN_FIXED : FPLAN_FIXED + k_terms]
+    gammas = fplan[FPLAN_FIXED + k_terms :]
     raw = out[k_terms]
     if not terms_given:
         for k in range(k_terms):
