@@ -330,3 +330,56 @@ def test_clip_set_after_the_first_step_reaches_the_fused_step() -> None:
         assert pipe.uses_fused_step is (engine == "numba")
         rewards.append((first.reward.tolist(), second.reward.tolist()))
     assert rewards[0] == rewards[1] == ([-5.0, 0.5, 5.0], [-1.0, 0.5, 1.0])
+
+
+def packed_plan_reward() -> rl.Reward:
+    """Every per-term constant differs (weights, shaping γ, table sizes): the kernel's packed
+    plan must hand each row its own."""
+    return rl.Reward(
+        {
+            "slow": rl.PotentialShaping(lambda o: o[..., 0], gamma=0.5),
+            "effort": rl.terms.ActionCost(scale=0.5, costs=[0.0, 1.0]),
+            "task": rl.terms.EnvReward(),
+            "fast": rl.PotentialShaping(lambda o: -np.abs(o[..., 1]), gamma=0.97),
+            "wide": rl.terms.ActionCost(scale=0.25, costs=[3.0, 1.0, 2.0, 7.0]),
+        },
+        weights={"slow": 1.5, "effort": -2.0, "task": 0.75, "fast": 3.0, "wide": 0.125},
+    )
+
+
+@pytest.mark.parametrize("autoreset", [True, False])
+@pytest.mark.parametrize(
+    "norm, clip", [(None, None), (lambda: rl.ReturnScaling(0.9, clip=(-1.5, 2.0)), (-0.8, 0.9))]
+)
+def test_the_packed_plan_gives_each_row_its_constants(autoreset, norm, clip):
+    pipes = []
+    for engine in ("numba", "numpy"):
+        pipe = RewardPipeline(
+            packed_plan_reward(), normalize=norm() if norm else None, clip=clip, engine=engine
+        )
+        pipe.bind(7)
+        pipes.append(pipe)
+    fused, plain = pipes
+    assert fused.uses_fused_step
+    rng = np.random.default_rng(5)
+    clipped = 0
+    for obs, _, next_obs, r, term, trunc, valid in batches(11, 7, 50, autoreset):
+        action = rng.integers(0, 2, size=7)
+        info = InfoView({}, "vector", 7)
+        a = fused.step(obs, action, next_obs, r, term, trunc, info, valid)
+        b = plain.step(obs, action, next_obs, r, term, trunc, info, valid)
+        assert_same(a, b)
+        if clip is not None:
+            clipped += int(np.count_nonzero((a.reward == clip[0]) | (a.reward == clip[1])))
+    # the hand-checkable rows of the last step: -scale·costs[a] where valid, 0 on reset steps
+    ok = np.ones(7, dtype=bool) if valid is None else valid
+    np.testing.assert_array_equal(a.terms["effort"], np.where(ok, -0.5 * action, 0.0))
+    wide = np.array([3.0, 1.0, 2.0, 7.0])[action]
+    np.testing.assert_array_equal(a.terms["wide"], np.where(ok, -0.25 * wide, 0.0))
+    if clip is not None:
+        assert clipped > 0  # the pipeline clip was reached, so its packed bounds were used
+    # an action only the wider table holds is refused by the narrower one, as the NumPy path does
+    bad = np.full(7, 3)
+    for pipe in (fused, plain):
+        with pytest.raises(EnvInterfaceError, match=r"term .effort.*action 3 of env 0"):
+            pipe.step(obs, bad, next_obs, r, term, trunc, InfoView({}, "vector", 7), None)
