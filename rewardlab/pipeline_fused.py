@@ -26,11 +26,11 @@ import numpy as np
 
 from rewardlab.normalize import ReturnScaling
 from rewardlab.normalize.validate import raise_nonfinite_stats
-from rewardlab.reward import report_term_failure
+from rewardlab.reward import evaluate_term, report_term_failure
 from rewardlab.shaping.potential_shaping import PotentialCache, PotentialShaping
 from rewardlab.terms.auxiliary import ActionCost
 from rewardlab.terms.task import EnvReward
-from rewardlab.transition import Transition, as_float_array
+from rewardlab.transition import Transition
 
 if TYPE_CHECKING:
     from rewardlab.normalize import Normalizer
@@ -193,12 +193,12 @@ class FusedStep:
                 kinds = self._kinds_no_table
                 tr = self._transition(*args, ok_rows, all_valid)
                 for k, name, cost in self._tables:
-                    out[k] = _evaluate(name, cost, tr)
+                    out[k] = evaluate_term(name, cost, tr)
         if self._generic:
             if tr is None:
                 tr = self._transition(*args, ok_rows, all_valid)
             for k, name, term in self._generic:
-                out[k] = _evaluate(name, term, tr)
+                out[k] = evaluate_term(name, term, tr)
         # Φ(s_{t+1}) for every env, and Φ(s_t) where the cache lacks it (after a reset)
         phi = self._phi
         phi_next = phi_eval = phi
@@ -287,7 +287,7 @@ class FusedStep:
             _, name, term = self._tables[int(self._slots[where])]
             if tr is None:
                 tr = self._transition(*args, ok_rows, ok_rows is self._all_true)
-            _evaluate(name, term, tr)
+            evaluate_term(name, term, tr)
             raise AssertionError(f"ActionCost took the action the fused step refused: {term!r}")
         if status == kernel.STATS_OVERFLOW:
             raise_nonfinite_stats(mean, var, "ReturnScaling.normalize")
@@ -322,17 +322,3 @@ class FusedStep:
             all_valid=all_valid,
             any_terminated=bool(np.count_nonzero(terminated)),
         )
-
-
-def _evaluate(name: str, term: Any, tr: Transition) -> np.ndarray:
-    n = tr.num_envs
-    try:
-        v = term(tr)
-    except Exception as err:  # costs nothing while no term raises
-        failure = report_term_failure(name, term, tr, err)
-        if failure is err:
-            raise
-        raise failure from err
-    if type(v) is not np.ndarray or v.shape != (n,):
-        v = as_float_array(v, n, f"term {name!r}")
-    return v

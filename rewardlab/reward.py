@@ -33,7 +33,7 @@ from rewardlab.shaping.potential_shaping import PotentialShaping
 from rewardlab.terms.base import FunctionTerm, Term
 from rewardlab.transition import Transition, as_float_array
 
-__all__ = ["NONFINITE_POLICIES", "Reward", "report_term_failure"]
+__all__ = ["NONFINITE_POLICIES", "Reward", "evaluate_term", "report_term_failure"]
 
 NONFINITE_POLICIES = ("raise", "warn", "zero")
 
@@ -172,22 +172,37 @@ class Reward(Mapping[str, Term]):
         the values in one matrix makes the per-step cost of masking, weighting and summing
         independent of the number of terms.
         """
-        n = tr.num_envs
-        matrix = np.empty((len(self._terms), n))
+        matrix = np.empty((len(self._terms), tr.num_envs))
         for k, (name, term) in enumerate(self._terms.items()):
-            try:
-                v = term(tr) if compute is None else compute(name, term, tr)
-            except Exception as err:  # costs nothing while no term raises
-                failure = report_term_failure(name, term, tr, err)
-                if failure is err:
-                    raise
-                raise failure from err
-            if type(v) is not np.ndarray or v.shape != (n,):
-                v = as_float_array(v, n, f"term {name!r}")
-            matrix[k] = v
+            matrix[k] = evaluate_term(name, term, tr, compute)
         if not tr.all_valid:  # set, not multiply: terms may be NaN on autoreset steps
             np.copyto(matrix, 0.0, where=~tr.valid)
         return np.dot(self._wvec, matrix), matrix
+
+
+def evaluate_term(
+    name: str,
+    term: Term,
+    tr: Transition,
+    compute: Callable[[str, Term, Transition], np.ndarray] | None = None,
+) -> np.ndarray:
+    """Term ``name``'s float64 ``(N,)`` values on ``tr`` (``compute(name, term, tr)`` if given).
+
+    The one place a term is called: a raising term becomes the error of
+    :func:`report_term_failure`, and a value of another type or shape is checked and converted
+    by :func:`~rewardlab.transition.as_float_array` (which names the term).
+    """
+    n = tr.num_envs
+    try:
+        v = term(tr) if compute is None else compute(name, term, tr)
+    except Exception as err:  # costs nothing while no term raises
+        failure = report_term_failure(name, term, tr, err)
+        if failure is err:
+            raise
+        raise failure from err
+    if type(v) is not np.ndarray or v.shape != (n,):
+        v = as_float_array(v, n, f"term {name!r}")
+    return v
 
 
 def report_term_failure(name: str, term: Term, tr: Transition, err: Exception) -> Exception:

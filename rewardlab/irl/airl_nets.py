@@ -32,6 +32,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rewardlab.errors import ConfigError, InvalidParameterError, require_extra
+from rewardlab.irl.term import mlp_layers
 from rewardlab.terms.base import Term
 from rewardlab.transition import Transition
 
@@ -108,28 +109,13 @@ class AIRLReward:
             raise InvalidParameterError(
                 f"AIRLReward: activation must be one of {ACTIVATIONS}, got {activation!r}."
             )
-        self.g_layers = [
-            (np.asarray(w, np.float64), np.asarray(b, np.float64)) for w, b in g_layers
-        ]
-        self.h_layers = [
-            (np.asarray(w, np.float64), np.asarray(b, np.float64)) for w, b in h_layers
-        ]
         self.activation = activation
         self.gamma = float(gamma)
         self.obs_mean = np.asarray(obs_mean, np.float64).reshape(-1)
         self.obs_std = np.asarray(obs_std, np.float64).reshape(-1)
         self.obs_dim = int(self.obs_mean.size)
-        for name, layers in (("g", self.g_layers), ("h", self.h_layers)):
-            width = self.obs_dim
-            for i, (w, b) in enumerate(layers):
-                if w.ndim != 2 or w.shape[0] != width or b.shape != (w.shape[1],):
-                    raise InvalidParameterError(
-                        f"AIRLReward: {name} layer {i} has W {w.shape} and b {b.shape}; "
-                        f"expected W ({width}, k) and b (k,)."
-                    )
-                width = w.shape[1]
-            if width != 1:
-                raise InvalidParameterError(f"AIRLReward: {name}'s last layer has {width} outputs.")
+        self.g_layers = list(mlp_layers(g_layers, self.obs_dim, "AIRLReward: g"))
+        self.h_layers = list(mlp_layers(h_layers, self.obs_dim, "AIRLReward: h"))
 
     @property
     def hidden(self) -> tuple[int, ...]:

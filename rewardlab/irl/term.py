@@ -31,7 +31,14 @@ from rewardlab.transition import Transition
 if TYPE_CHECKING:
     from rewardlab.irl.result import IRLResult
 
-__all__ = ["FORMAT", "FeatureReward", "load_reward_term", "mlp_forward", "save_reward_term"]
+__all__ = [
+    "FORMAT",
+    "FeatureReward",
+    "load_reward_term",
+    "mlp_forward",
+    "mlp_layers",
+    "save_reward_term",
+]
 
 FloatArray = NDArray[np.float64]
 Layers = tuple[tuple[FloatArray, FloatArray], ...]
@@ -56,29 +63,31 @@ def mlp_forward(layers: Layers, phi: ArrayLike) -> FloatArray:
     return np.asarray((h @ w + b)[..., 0])
 
 
-def _check_layers(mlp: Any, n_features: int | None) -> Layers:
+def mlp_layers(mlp: Any, n_in: int | None, who: str) -> Layers:
+    """``mlp`` as float64 ``((W, b), ...)`` layers mapping ``n_in`` inputs to 1 output, checked.
+
+    ``n_in=None`` takes the first layer's input width. ``who`` names the network in the errors
+    (e.g. ``"FeatureReward: mlp"``, ``"AIRLReward: g"``); a layer whose shapes do not chain is an
+    :class:`~rewardlab.errors.InvalidParameterError` naming its index and both shapes.
+    """
     try:
         layers = tuple(
             (np.asarray(w, dtype=np.float64), np.asarray(b, dtype=np.float64)) for w, b in mlp
         )
     except (TypeError, ValueError) as exc:
-        raise InvalidParameterError(
-            f"FeatureReward: mlp must be ((W, b), ...), got {exc}."
-        ) from exc
+        raise InvalidParameterError(f"{who} must be ((W, b), ...), got {exc}.") from exc
     if not layers:
-        raise InvalidParameterError("FeatureReward: mlp has no layers.")
-    width = n_features if n_features is not None else layers[0][0].shape[0]
+        raise InvalidParameterError(f"{who} has no layers.")
+    width = n_in if n_in is not None else layers[0][0].shape[0]
     for i, (w, b) in enumerate(layers):
         if w.ndim != 2 or w.shape[0] != width or b.shape != (w.shape[1],):
             raise InvalidParameterError(
-                f"FeatureReward: mlp layer {i} has W {w.shape} and b {b.shape}; expected W "
+                f"{who} layer {i} has W {w.shape} and b {b.shape}; expected W "
                 f"({width}, k) and b (k,)."
             )
         width = w.shape[1]
     if width != 1:
-        raise InvalidParameterError(
-            f"FeatureReward: the last mlp layer must have 1 output, not {width}."
-        )
+        raise InvalidParameterError(f"{who}: the last layer must have 1 output, not {width}.")
     return layers
 
 
@@ -155,7 +164,7 @@ class FeatureReward(Term):
                 )
             self.weights = w
         else:
-            self.mlp = _check_layers(mlp, n_features)
+            self.mlp = mlp_layers(mlp, n_features, "FeatureReward: mlp")
 
     @property
     def n_features(self) -> int:

@@ -177,7 +177,7 @@ def _from_study(args: argparse.Namespace) -> tuple[Any, Any, Any, float, Any, in
 def run(args: argparse.Namespace) -> int:
     """Execute ``rewardlab rollout``; returns 0."""
     from rewardlab.cli_utils import json_object_arg, load_reward_arg
-    from rewardlab.video.encode import encode_rollout
+    from rewardlab.video.encode import describe_animation, encode_rollout
     from rewardlab.video.rollout import make_render_env, record_episode
 
     fmt = _out_format(args.out)
@@ -237,21 +237,8 @@ def run(args: argparse.Namespace) -> int:
     Path(args.out).write_bytes(anim.data)
     numbers: dict[str, Any] = {
         "out": str(Path(args.out).resolve()),
-        "format": anim.format,
-        "bytes": len(anim.data),
-        "frames": anim.frames,
-        "stride": anim.stride,
-        "size": list(anim.size),
-        "mode": mode,
-        "reset_seed": int(seed),
-        "steps": rollout.length,
-        "terminated": rollout.terminated,
-        "truncated": rollout.truncated,
-        "proxy_return": rollout.proxy_return,
-        "env_return": rollout.env_return,
-        "term_returns": {k: float(sum(v)) for k, v in rollout.terms.items()},
+        **describe_animation(anim, rollout, mode=mode, reset_seed=seed),
         "true_metric": None if metric is None else float(metric(rollout.record(info))),
-        "note": rollout.note,
     }
     if args.json:
         print(json.dumps(numbers, indent=2))

@@ -26,7 +26,14 @@ from rewardlab.errors import InvalidParameterError, RewardlabError
 from rewardlab.video.frames import pillow, render_frames
 from rewardlab.video.rollout import MAX_FRAMES, Rollout
 
-__all__ = ["FRAME_MS", "VARIANT_BYTES", "Animation", "encode_rollout", "video_format"]
+__all__ = [
+    "FRAME_MS",
+    "VARIANT_BYTES",
+    "Animation",
+    "describe_animation",
+    "encode_rollout",
+    "video_format",
+]
 
 #: Display time of one frame, in milliseconds.
 FRAME_MS = 100
@@ -58,6 +65,28 @@ class Animation:
     def mime(self) -> str:
         """The MIME type (``image/webp`` or ``image/gif``)."""
         return f"image/{self.format}"
+
+
+def describe_animation(anim: Animation, rollout: Rollout, *, mode: str, reset_seed: int) -> dict:
+    """The JSON-ready numbers of an encoded episode: what ``rewardlab rollout --json`` prints and
+    each entry of a study's ``videos/manifest.json`` holds (callers add their own keys)."""
+    return {
+        "format": anim.format,
+        "bytes": len(anim.data),
+        "frames": anim.frames,
+        "stride": anim.stride,
+        "scale": anim.scale,
+        "size": list(anim.size),
+        "mode": mode,
+        "reset_seed": int(reset_seed),
+        "steps": rollout.length,
+        "terminated": rollout.terminated,
+        "truncated": rollout.truncated,
+        "proxy_return": rollout.proxy_return,
+        "env_return": rollout.env_return,
+        "term_returns": {k: float(sum(v)) for k, v in rollout.terms.items()},
+        "note": rollout.note,
+    }
 
 
 def video_format(requested: str | None = None) -> str:

@@ -171,7 +171,7 @@ def run_policy(run: Any, space: Any) -> tuple[Any, str]:
 
 def _video(study: Any, variant: Any, role: str, run: Any, out: Path, budget: int) -> dict[str, Any]:
     from rewardlab.study.trainers.evaluate import episode_seed
-    from rewardlab.video.encode import encode_rollout
+    from rewardlab.video.encode import describe_animation, encode_rollout
     from rewardlab.video.rollout import make_render_env, record_episode
 
     env, mode = make_render_env(study.env)
@@ -199,20 +199,8 @@ def _video(study: Any, variant: Any, role: str, run: Any, out: Path, budget: int
         "role": role,
         "seed": int(run.seed),
         "file": f"{VIDEO_DIR}/{name}",
-        "format": anim.format,
-        "bytes": len(anim.data),
-        "frames": anim.frames,
-        "stride": anim.stride,
-        "scale": anim.scale,
-        "mode": mode,
         "policy": how,
-        "reset_seed": int(seed),
-        "steps": rollout.length,
-        "terminated": rollout.terminated,
-        "truncated": rollout.truncated,
-        "proxy_return": rollout.proxy_return,
-        "env_return": rollout.env_return,
+        **describe_animation(anim, rollout, mode=mode, reset_seed=seed),
         "true_metric": true,
         "run_true_metric": float(run.final[TRAIN_ENV].true_metric),
-        "note": rollout.note,
     }
