@@ -58,7 +58,7 @@ from rewardlab.errors import (
     require_extra,
 )
 from rewardlab.normalize import Normalizer, ReturnScaling, RewardZScore
-from rewardlab.pipeline_fused import FusedStep, fusable
+from rewardlab.pipeline_fused import FusedStep, LeanOutput, fusable
 from rewardlab.reward import Reward, report_term_failure
 from rewardlab.shaping.potential_shaping import PotentialCache, PotentialShaping
 from rewardlab.terms.auxiliary import ActionCost
@@ -174,6 +174,7 @@ class RewardPipeline:
             require_extra("numba", "fast", "the reward pipeline's fused step (engine='numba')")
         self._fused: FusedStep | None = None
         self._fuse = False
+        self._lean = False  # whether step_vector's lane applies (set with the fused step)
         self.takes_plain_action = False
 
     @property
@@ -211,6 +212,7 @@ class RewardPipeline:
             return None
         plan = [(name, term, shaping and shaping[1]) for name, term, shaping, _ in self._plan]
         self._fused = FusedStep(plan, self._weights, self.normalizer, self.clip, self.num_envs)
+        self._lean = self._fused.lean and not self._needs_prev
         return self._fused
 
     def bind(self, num_envs: int) -> None:
@@ -230,16 +232,18 @@ class RewardPipeline:
         # The single-env loop shape's plan: how step_single gets each term without a
         # Transition where it can (the env reward as is, shaping from the potential cache, a
         # discrete action-cost table); any other term makes it build the Transition.
-        self._plan1: list[tuple[str, Term, int, PotentialCache | None, float]] = []
+        # Each entry: (name, term, kind, its potential cache or None, weight, the term's scalar
+        # method for that kind or None).
+        self._plan1: list[tuple[str, Term, int, PotentialCache | None, float, Any]] = []
         for name, term, shaping, w in self._plan:
             if shaping is not None:
-                self._plan1.append((name, term, _SHAPING, shaping[1], w))
+                self._plan1.append((name, term, _SHAPING, shaping[1], w, shaping[0].step_one))
             elif type(term) is EnvReward:
-                self._plan1.append((name, term, _ENV_REWARD, None, w))
+                self._plan1.append((name, term, _ENV_REWARD, None, w, None))
             elif type(term) is ActionCost and term.costs is not None:
-                self._plan1.append((name, term, _ACTION_TABLE, None, w))
+                self._plan1.append((name, term, _ACTION_TABLE, None, w, term.cost_one))
             else:
-                self._plan1.append((name, term, _GENERIC, None, w))
+                self._plan1.append((name, term, _GENERIC, None, w, None))
         self._plan1_needs_tr = any(entry[2] == _GENERIC for entry in self._plan1)
         # step_single may then take a Discrete action as the plain int the env took
         self.takes_plain_action = not self._plan1_needs_tr and not self._needs_prev
@@ -248,6 +252,7 @@ class RewardPipeline:
         self._sums1: list[float] | None = None
         self._all_true = np.ones(num_envs, dtype=bool)
         self._fused = None
+        self._lean = False
         self._fuse = self.engine != "numpy" and fusable(self.normalizer)
 
     def reset(self, mask: np.ndarray | None = None, *, returns: bool = False) -> None:
@@ -376,6 +381,52 @@ class RewardPipeline:
             episode = {}
         return StepOutput(reward, raw, dict(zip(names, matrix, strict=True)), done, episode)
 
+    def step_vector(
+        self,
+        obs: Any,
+        action: Any,
+        next_obs: Any,
+        env_reward: Any,
+        terminated: np.ndarray,
+        truncated: np.ndarray,
+        info: dict[str, Any],
+        autoreset: np.ndarray | None,
+    ) -> LeanOutput | None:
+        """The vector wrappers' lean lane: :meth:`step` as one kernel call with nothing around
+        it, where the fused step applies and every term has a kernel row (the built-in ones:
+        no term needs a :class:`~rewardlab.transition.Transition` or the previous action).
+
+        ``env_reward`` is the env's own (any float dtype; a float64 copy comes back),
+        ``terminated`` and ``truncated`` bool ``(N,)``, ``info`` the env's info dict (read only
+        to name a failing term), and ``autoreset`` the wrapper's NEXT_STEP mask (True where this
+        step of an env is a reset step: no transition), which the kernel keeps (it becomes
+        ``terminated | truncated``), or None where every step is a transition. Returns
+        ``(reward, raw, terms, env_reward, done, episode_terms)`` (``done`` None and
+        ``episode_terms`` empty when no episode ended), or None, having done nothing, where the
+        lane does not apply: the caller then runs :meth:`step`. Same numbers, state and errors
+        as :meth:`step` (tested).
+        """
+        fused = self._fused
+        if fused is None:
+            if not self._fuse:
+                return None
+            fused = self._build_fused()
+            if fused is None:
+                return None
+        if not self._lean:
+            return None
+        if not self._t.flags.writeable:  # step_single's read-only view: the kernel writes t
+            self._t = self._t.copy()
+        if self._sums1 is not None:
+            self._fold_sums1()
+        out = fused.step_vector(
+            obs, action, next_obs, env_reward, terminated, truncated, info, autoreset,
+            self._t, self._sums, self._handle_nonfinite,
+        )  # fmt: skip
+        if out is not None:
+            self.global_step += 1
+        return out
+
     def step_single(
         self,
         obs: Any,
@@ -406,19 +457,17 @@ class RewardPipeline:
         values = []
         raw = 0.0
         v: Any
-        for name, term, kind, cache, w in self._plan1:
+        for name, term, kind, cache, w, fast in self._plan1:
             try:
                 if kind == _ENV_REWARD:  # EnvReward: r_t = env_reward_t
                     v = env_reward
-                elif kind == _SHAPING:
-                    assert isinstance(term, PotentialShaping) and cache is not None
-                    v = term.step_one(obs, next_obs, t, terminated, cache)
+                elif kind == _SHAPING:  # PotentialShaping.step_one, on the term's cache
+                    v = fast(obs, next_obs, t, terminated, cache)
                 else:
-                    v = None
-                    if kind == _ACTION_TABLE:
-                        assert isinstance(term, ActionCost)
-                        v = term.cost_one(action)
-                    if v is None:  # the Transition-based evaluation, as in step()
+                    # ActionCost.cost_one (None where its table does not apply), else the
+                    # Transition-based evaluation, as in step()
+                    v = fast(action) if kind == _ACTION_TABLE else None
+                    if v is None:
                         if tr is None:
                             tr = self._transition1(*args)
                         v = term(tr)

@@ -27,7 +27,7 @@ from rewardlab.shaping.potential_shaping import shaping_reward1
 
 __all__ = ["fused_step", "pairwise_sum"]
 
-_jit = numba.njit(cache=True, nogil=True, inline="always")
+_jit = numba.njit(cache=True, nogil=True, inline="always", error_model="numpy")
 _shaping = _jit(shaping_reward1)
 _advance = _jit(advance_return)
 _combine = _jit(combine_moments)
@@ -37,10 +37,15 @@ GIVEN, ENV_REWARD, SHAPING, ACTION_TABLE = 0, 1, 2, 3
 # normalizer modes
 NO_NORM, GYMNASIUM, SB3, EPISODIC = 0, 1, 2, 3
 # status codes
-OK, NONFINITE, BAD_ACTION, STATS_OVERFLOW = 0, 1, 2, 3
-# leading entries of the packed plan: iplan [norm_mode, norm_clip, has_clip], fplan [norm_gamma,
-# epsilon, norm_lo, norm_hi, clip_lo, clip_hi]; the per-term and per-table entries follow
-IPLAN_FIXED, FPLAN_FIXED = 3, 6
+OK, NONFINITE, BAD_ACTION, STATS_OVERFLOW, NEED_PHI = 0, 1, 2, 3, 4
+# bits of the per-call ``flags``
+TERMS_GIVEN, TRACK_AUTORESET, FROZEN = 1, 2, 4
+# leading entries of the packed plan: iplan [norm_mode, norm_clip, has_clip, K, S, T, width],
+# fplan [norm_gamma, epsilon, norm_lo, norm_hi, clip_lo, clip_hi]; the per-term, per-shaping and
+# per-table entries follow (layout in fused_step's docstring)
+IPLAN_FIXED, FPLAN_FIXED = 7, 6
+# rows of the output block after the K term rows
+TOTAL, REWARD, SCRATCH1, SCRATCH2, ENV, EPISODE = 0, 1, 2, 3, 4, 5
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
@@ -106,102 +111,123 @@ def pairwise_sum(a, lo, n):
     return partial[0]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def fused_step(
     out,
-    kinds,
     env_reward,
-    phi_eval,
     phi_next,
     action,
     terminated,
     truncated,
-    valid,
+    skip,
+    done,
     t,
     sums,
-    done,
     g,
     mean,
     var,
     count,
-    frozen,
-    terms_given,
+    flags,
     # the plan: the same objects every step
     phi,
     ok,
-    tables,
     iplan,
     fplan,
 ):
     """One batched pipeline step; returns ``(status, n_done, where, mean, var, count)``.
 
-    ``out`` is a fresh ``(2K + 4, N)`` block: rows ``0..K-1`` the term values (rows of kind
-    GIVEN filled by the caller), row ``K`` the weighted total, ``K + 1`` the reward, ``K + 2``
-    and ``K + 3`` scratch, rows ``K + 4..2K + 3`` the episode sums (before the reset of the
-    envs that ended).
-    ``phi`` (``(S, N)``) holds each shaping term's cached ``Φ(s_t)`` and becomes ``phi_next``;
-    ``ok`` says where it is valid, ``phi_eval`` gives ``Φ(s_t)`` where it is not.
+    ``out`` is a fresh ``(2K + 5, N)`` block: rows ``0..K-1`` the term values (rows of kind
+    GIVEN filled by the caller), then, at ``K +`` :data:`TOTAL`, :data:`REWARD`, ... the
+    weighted total, the reward, two scratch rows, a float64 copy of ``env_reward`` (which may be
+    of any float dtype), and from ``K +`` :data:`EPISODE` the K episode sums (before the reset of
+    the envs that ended); ``done`` (fresh, bool) becomes the envs whose episode ended.
+
+    ``skip`` marks the envs with no transition on this step (Gymnasium's NEXT_STEP autoreset
+    steps): no reward, no shaping, no normalizer update. With the :data:`TRACK_AUTORESET` bit of
+    ``flags`` it is the vector wrapper's autoreset mask and becomes ``terminated | truncated``
+    (the envs whose next step is a reset step). ``phi`` (``(S, N)``) holds each shaping term's
+    cached ``Φ(s_t)`` where ``ok`` and becomes ``phi_next`` (flat ``(S·N,)``, term ``s`` at
+    ``s·N``); ``ok`` becomes True except where an episode ended.
+
     ``status`` is OK, NONFINITE (the weighted total of env ``where`` is not finite), BAD_ACTION
-    (term row ``where`` has no table entry for an env's action) or STATS_OVERFLOW (the returned
-    statistics are the non-finite ones); on any status but OK nothing has been changed. With
-    ``terms_given`` the term rows and the total are taken as they are (the caller replaced
-    non-finite values). ``(mean, var, count)`` are the normalizer's statistics, returned updated.
+    (term row ``where`` has no table entry for an env's action), STATS_OVERFLOW (the returned
+    statistics are the non-finite ones) or NEED_PHI (shaping term ``where`` lacks ``Φ(s_t)`` for
+    an env with a transition: the caller fills ``phi`` and ``ok`` and calls again); on any status
+    but OK nothing has been changed. With the :data:`TERMS_GIVEN` bit the term rows and the total
+    are taken as they are (the caller replaced non-finite values); :data:`FROZEN` is the
+    normalizer's freeze flag. ``(mean, var, count)`` are the normalizer's statistics, returned
+    updated.
 
     The plan's constants come packed in two arrays built once (each argument costs numba's
     dispatcher about 0.1 µs per call): ``iplan`` (int64) holds ``[norm_mode, norm_clip,
-    has_clip, slots (K), table_len (T)]`` and ``fplan`` (float64) ``[norm_gamma, epsilon,
-    norm_lo, norm_hi, clip_lo, clip_hi, weights (K), gammas (S)]`` (:data:`IPLAN_FIXED` and
-    :data:`FPLAN_FIXED` leading entries).
+    has_clip, K, S, T, width, kinds (K), slots (K), table_len (T)]`` and ``fplan`` (float64)
+    ``[norm_gamma, epsilon, norm_lo, norm_hi, clip_lo, clip_hi, weights (K), gammas (S), tables
+    (T·width)]`` (:data:`IPLAN_FIXED` and :data:`FPLAN_FIXED` leading entries), where table
+    ``j`` holds ``−scale·costs[a]`` at ``a``.
     """
-    k_terms = kinds.shape[0]
     n = env_reward.shape[0]
     norm_mode = iplan[0]
     norm_clip = iplan[1] != 0
     has_clip = iplan[2] != 0
-    slots = iplan[IPLAN_FIXED : IPLAN_FIXED + k_terms]
-    table_len = iplan[IPLAN_FIXED + k_terms :]
+    k_terms, width = iplan[3], iplan[6]
+    n_shaping = iplan[4]
+    kinds = iplan[IPLAN_FIXED : IPLAN_FIXED + k_terms]
+    slots = iplan[IPLAN_FIXED + k_terms : IPLAN_FIXED + 2 * k_terms]
+    table_len = iplan[IPLAN_FIXED + 2 * k_terms :]
     norm_gamma, epsilon = fplan[0], fplan[1]
     norm_lo, norm_hi = fplan[2], fplan[3]
     clip_lo, clip_hi = fplan[4], fplan[5]
     weights = fplan[FPLAN_FIXED : FPLAN_FIXED + k_terms]
-    gammas = fplan[FPLAN_FIXED + k_terms :]
-    raw = out[k_terms]
-    if not terms_given:
+    gammas = fplan[FPLAN_FIXED + k_terms : FPLAN_FIXED + k_terms + n_shaping]
+    tables = fplan[FPLAN_FIXED + k_terms + n_shaping :]
+    frozen = (flags & FROZEN) != 0
+    raw = out[k_terms + TOTAL]
+    env_row = out[k_terms + ENV]
+    for i in range(n):
+        env_row[i] = env_reward[i]
+    if (flags & TERMS_GIVEN) == 0:
         for k in range(k_terms):
             kind = kinds[k]
             row = out[k]
             if kind == ENV_REWARD:
                 for i in range(n):
-                    row[i] = env_reward[i] if valid[i] else 0.0
+                    row[i] = 0.0 if skip[i] else env_row[i]
             elif kind == SHAPING:
                 s = slots[k]
                 gamma = gammas[s]
+                base = s * n
                 for i in range(n):
-                    if not valid[i]:
+                    if skip[i]:
                         row[i] = 0.0  # no transition: no shaping (the potentials may be NaN)
                         continue
-                    phi_t = phi[s, i] if ok[s, i] else phi_eval[s, i]
-                    row[i] = _shaping(phi_t, phi_next[s, i], terminated[i], gamma)
+                    if not ok[s, i]:
+                        return NEED_PHI, 0, s, mean, var, count
+                    row[i] = _shaping(phi[s, i], phi_next[base + i], terminated[i], gamma)
             elif kind == ACTION_TABLE:
                 tb = slots[k]
                 size = table_len[tb]
+                base = tb * width
                 for i in range(n):
                     a = action[i]
                     if a < 0 or a >= size:
                         return BAD_ACTION, 0, k, mean, var, count
-                    row[i] = tables[tb, a] if valid[i] else 0.0
+                    row[i] = 0.0 if skip[i] else tables[base + a]
             else:
                 for i in range(n):
-                    if not valid[i]:
+                    if skip[i]:
                         row[i] = 0.0  # set, not multiply: terms may be NaN on autoreset steps
+        # Σ_k w_k·term_k, row by row: per env the same additions in the same order (k = 0..K-1)
         for i in range(n):
-            total = 0.0
-            for k in range(k_terms):
-                total += weights[k] * out[k, i]
-            if not math.isfinite(total):
+            raw[i] = 0.0
+        for k in range(k_terms):
+            w = weights[k]
+            row = out[k]
+            for i in range(n):
+                raw[i] += w * row[i]
+        for i in range(n):
+            if not math.isfinite(raw[i]):
                 return NONFINITE, 0, i, mean, var, count
-            raw[i] = total
-    reward = out[k_terms + 1]
+    reward = out[k_terms + REWARD]
     if norm_mode == NO_NORM:
         for i in range(n):
             reward[i] = raw[i]
@@ -209,12 +235,12 @@ def fused_step(
         gym = norm_mode == GYMNASIUM
         moves = not (norm_mode == SB3 and frozen)  # SB3 training=False: G only zeroed
         # the statistics' batch: the seen returns of the valid envs (every env for sb3)
-        seen = out[k_terms + 2]
-        carried = out[k_terms + 3]
+        seen = out[k_terms + SCRATCH1]
+        carried = out[k_terms + SCRATCH2]
         m = 0
         if moves:
             for i in range(n):
-                if valid[i] or norm_mode == SB3:
+                if not skip[i] or norm_mode == SB3:
                     r = raw[i]
                     adv = _advance(g[i], r, terminated[i], truncated[i], norm_gamma, gym)
                     seen[m] = adv[0]
@@ -234,36 +260,43 @@ def fused_step(
             if not moves:
                 if terminated[i] or truncated[i]:
                     g[i] = 0.0
-            elif valid[i] or norm_mode == SB3:
+            elif not skip[i] or norm_mode == SB3:
                 g[i] = carried[i]
         scale = math.sqrt(var + epsilon)
         for i in range(n):
             r = raw[i] / scale
             if norm_clip:
                 r = min(max(r, norm_lo), norm_hi)
-            if norm_mode == EPISODIC and not valid[i]:
+            if norm_mode == EPISODIC and skip[i]:
                 r = 0.0
             reward[i] = r
     if has_clip:
         for i in range(n):
             reward[i] = min(max(reward[i], clip_lo), clip_hi)
     n_done = 0
-    n_shaping = ok.shape[0]
+    track = (flags & TRACK_AUTORESET) != 0
     for i in range(n):
-        ended = (terminated[i] or truncated[i]) and valid[i]
+        ended = (terminated[i] or truncated[i]) and not skip[i]
         done[i] = ended
-        for k in range(k_terms):
-            total = sums[k, i] + out[k, i]
-            out[k_terms + 4 + k, i] = total
-            sums[k, i] = 0.0 if ended else total
-        for s in range(n_shaping):
-            phi[s, i] = phi_next[s, i]
-            ok[s, i] = not ended
-        if ended:
-            n_done += 1
+        n_done += ended
+    episode = k_terms + EPISODE
+    for k in range(k_terms):
+        row, ep, acc = out[k], out[episode + k], sums[k]
+        for i in range(n):
+            total = acc[i] + row[i]
+            ep[i] = total
+            acc[i] = 0.0 if done[i] else total
+    for s in range(n_shaping):
+        base = s * n
+        for i in range(n):
+            phi[s, i] = phi_next[base + i]
+            ok[s, i] = not done[i]
+    for i in range(n):
+        if done[i] or skip[i]:
             t[i] = 0
-        elif valid[i]:
-            t[i] += 1
         else:
-            t[i] = 0
+            t[i] += 1
+    if track:
+        for i in range(n):
+            skip[i] = terminated[i] or truncated[i]
     return OK, n_done, 0, mean, var, count

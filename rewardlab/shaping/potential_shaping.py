@@ -32,6 +32,7 @@ Example:
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -46,6 +47,8 @@ if TYPE_CHECKING:
     from rewardlab.shaping.advice import LookAheadAdvice
 
 __all__ = ["PotentialCache", "PotentialShaping", "shaping_reward", "shaping_reward1"]
+
+_FLOAT64 = np.dtype(np.float64)
 
 
 def shaping_reward(phi_t: Any, phi_tp1: Any, terminated_t: Any, gamma: float) -> Any:
@@ -130,7 +133,13 @@ class PotentialShaping(Term):
 
     def __init__(self, potential: Any, gamma: float) -> None:
         self.potential = potential
-        self.gamma = check_gamma(gamma, "PotentialShaping")
+        self._gamma = check_gamma(gamma, "PotentialShaping")
+
+    @property
+    def gamma(self) -> float:
+        """The shaping's discount γ, fixed at construction (read-only: the reward pipeline's
+        fused step packs it once; build a new term for another γ)."""
+        return self._gamma
 
     @staticmethod
     def look_ahead(potential: Any, gamma: float) -> LookAheadAdvice:
@@ -156,6 +165,18 @@ class PotentialShaping(Term):
         pot = self._potential
         self._state_fn = pot.fn if type(pot) is StatePotential else None
 
+    @property
+    def needs_step_index(self) -> bool:
+        """Whether Φ is evaluated with the episode step ``t`` (every potential but a plain state
+        function ``Φ(s)``, which is called without building ``t``)."""
+        return self._state_fn is None
+
+    @property
+    def state_function(self) -> Callable[[Any], Any] | None:
+        """The plain function ``Φ(s)`` of a state potential (called as is; check its values with
+        :meth:`potential_values`), or None for any other potential (use :meth:`evaluate`)."""
+        return self._state_fn
+
     def evaluate(self, obs: Any, t: np.ndarray, num_envs: int) -> np.ndarray:
         """``Φ(obs, t)`` as float64 ``(N,)``; raises :class:`TermShapeError` on a wrong shape.
 
@@ -164,7 +185,15 @@ class PotentialShaping(Term):
         (:func:`rewardlab.reward.report_term_failure`).
         """
         fn = self._state_fn
-        phi = np.asarray(fn(obs) if fn is not None else self._potential(obs, t), dtype=np.float64)
+        return self.potential_values(
+            fn(obs) if fn is not None else self._potential(obs, t), num_envs
+        )
+
+    def potential_values(self, phi: Any, num_envs: int) -> np.ndarray:
+        """What the potential returned, as float64 ``(N,)`` (a float64 array of that shape is
+        returned as is); raises :class:`TermShapeError` on a wrong shape."""
+        if type(phi) is not np.ndarray or phi.dtype is not _FLOAT64:
+            phi = np.asarray(phi, dtype=np.float64)
         if phi.shape != (num_envs,):
             raise TermShapeError(
                 f"the potential {self.potential!r} returned shape {phi.shape}; "
@@ -189,7 +218,7 @@ class PotentialShaping(Term):
         n = tr.num_envs
         phi_t = self.evaluate(tr.obs, tr.t, n)
         phi_tp1 = self.evaluate(tr.next_obs, tr.t + 1, n)
-        return np.where(tr.valid, shaping_reward(phi_t, phi_tp1, tr.terminated, self.gamma), 0.0)
+        return np.where(tr.valid, shaping_reward(phi_t, phi_tp1, tr.terminated, self._gamma), 0.0)
 
     def step(self, tr: Transition, cache: PotentialCache) -> tuple[np.ndarray, np.ndarray]:
         """Shaping for a batch using and refreshing ``cache``; returns ``(F, Φ(s_t))``.
@@ -208,7 +237,7 @@ class PotentialShaping(Term):
                 phi_t = np.where(need, self.evaluate(tr.obs, tr.t, n), phi_t)
         phi_tp1 = self.evaluate_next(tr.next_obs, tr.t, tr.valid, tr.all_valid)
         terminated = tr.terminated if tr.any_terminated else False
-        f = shaping_reward(phi_t, phi_tp1, terminated, self.gamma)
+        f = shaping_reward(phi_t, phi_tp1, terminated, self._gamma)
         if not tr.all_valid:
             np.copyto(f, 0.0, where=~tr.valid)  # f is a fresh array
         cache.values = phi_tp1
@@ -236,10 +265,17 @@ class PotentialShaping(Term):
                 phi_t = self.evaluate(obs, t, 1).item()
             cache.ok[0] = True
             cache.all_ok = True
-        t_next = t if self._state_fn is not None else step_index1(t.item() + 1)
-        phi_tp1 = self.evaluate(next_obs, t_next, 1)
+        fn = self._state_fn
+        if fn is None:
+            phi_tp1 = self.evaluate(next_obs, step_index1(t.item() + 1), 1)
+        else:  # Φ(s) ignores t
+            phi_tp1 = fn(next_obs)
+            if type(phi_tp1) is not np.ndarray or phi_tp1.dtype is not _FLOAT64:
+                phi_tp1 = self.potential_values(phi_tp1, 1)
+            elif phi_tp1.shape != (1,):
+                phi_tp1 = self.potential_values(phi_tp1, 1)
         cache.values = phi_tp1
-        return shaping_reward1(phi_t, phi_tp1.item(), terminated, self.gamma)
+        return shaping_reward1(phi_t, phi_tp1.item(), terminated, self._gamma)
 
     def _params(self) -> dict[str, Any]:
         return {"potential": self.potential, "gamma": self.gamma}

@@ -61,8 +61,8 @@ class ActionCost(Term):
     """
 
     def __init__(self, scale: float = 1.0, costs: Any = None) -> None:
-        self.scale = check_positive(scale, "scale", "ActionCost")
-        self.costs = None
+        self._scale = check_positive(scale, "scale", "ActionCost")
+        self._costs: np.ndarray | None = None
         if costs is not None:
             arr = np.asarray(costs, dtype=np.float64)
             if arr.ndim != 1 or arr.size == 0 or not np.all(np.isfinite(arr)) or (arr < 0).any():
@@ -70,9 +70,32 @@ class ActionCost(Term):
                     f"ActionCost: costs must be a non-empty 1-D list of finite values >= 0 (one "
                     f"per discrete action), got {costs!r}."
                 )
-            self.costs = arr
-            self._neg_costs = -self.scale * arr
+            arr.flags.writeable = False
+            self._costs = arr
+            self._neg_costs = -self._scale * arr
+            self._neg_costs.flags.writeable = False
             self._neg_costs_list: list[float] = self._neg_costs.tolist()
+
+    # read-only: the table −scale·costs is computed once, for the batched, single-env and fused
+    # loop shapes alike; build a new ActionCost for another scale or table
+    @property
+    def scale(self) -> float:
+        """The multiplier of the effort, fixed at construction."""
+        return self._scale
+
+    @property
+    def costs(self) -> np.ndarray | None:
+        """The per-action effort table (read-only array), or None for continuous actions."""
+        return self._costs
+
+    def action_table(self) -> np.ndarray:
+        """The term's value for each discrete action, ``−scale·costs[a]`` (read-only array)."""
+        if self._costs is None:
+            raise InvalidParameterError(
+                "ActionCost.action_table: this ActionCost has no costs= table (continuous "
+                "actions: the term is −scale·‖a‖²)."
+            )
+        return self._neg_costs
 
     def __call__(self, tr: Transition) -> np.ndarray:
         if self.costs is not None:

@@ -98,7 +98,10 @@ class VectorRewardEnv(PipelineAccess, gym.vector.VectorWrapper):
         )
         self.pipeline.bind(self.num_envs)
         self._obs: Any = None
+        # NEXT_STEP: True where the next step of a sub-env is its reset step (no transition)
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
+        self._lane_mode = self.mode is not AutoresetMode.SAME_STEP
+        self._track = self._autoreset if self.mode is AutoresetMode.NEXT_STEP else None
 
     def reset(
         self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None
@@ -121,8 +124,24 @@ class VectorRewardEnv(PipelineAccess, gym.vector.VectorWrapper):
                 "VectorRewardEnv.step called before reset(); call envs.reset() first."
             )
         obs, env_reward, terminated, truncated, info = self.env.step(actions)
-        terminated = np.asarray(terminated, dtype=bool)
-        truncated = np.asarray(truncated, dtype=bool)
+        if type(terminated) is not np.ndarray or terminated.dtype != np.bool_:
+            terminated = np.asarray(terminated, dtype=bool)
+        if type(truncated) is not np.ndarray or truncated.dtype != np.bool_:
+            truncated = np.asarray(truncated, dtype=bool)
+        if self._lane_mode:  # NEXT_STEP or DISABLED: the pipeline's lean lane, where it applies
+            lean = self.pipeline.step_vector(
+                self._obs, actions, obs, env_reward, terminated, truncated, info, self._track
+            )
+            if lean is not None:
+                reward, raw, terms, env_r, done, episode = lean
+                self._obs = obs
+                info[INFO_TERMS] = terms
+                info[INFO_ENV] = env_r
+                info[INFO_RAW] = raw
+                if done is not None:
+                    info[INFO_EPISODE_TERMS] = episode
+                    info["_" + INFO_EPISODE_TERMS] = done
+                return obs, reward, terminated, truncated, info
         n = self.num_envs
         valid = None
         next_obs = obs
@@ -130,7 +149,7 @@ class VectorRewardEnv(PipelineAccess, gym.vector.VectorWrapper):
         if self.mode == AutoresetMode.NEXT_STEP:
             if np.count_nonzero(self._autoreset):
                 valid = ~self._autoreset
-            self._autoreset = terminated | truncated
+            np.logical_or(terminated, truncated, out=self._autoreset)  # in place: the lane's too
         elif self.mode == AutoresetMode.SAME_STEP:
             done = terminated | truncated
             if done.any():
