@@ -78,8 +78,11 @@ def _block_sum(a, lo, n):
 
 
 @numba.njit(cache=True, nogil=True)
-def _pairwise_stack(a, lo, n):
-    # the whole tree, walked with an explicit stack (heap-allocated; runs past ~4096 elements)
+def pairwise_sum(a, lo, n):
+    """``np.add.reduce(a[lo:lo + n])`` bit for bit: NumPy's pairwise summation (blocks of at most
+    128 summed with eight accumulators; longer runs split in halves at multiples of 8, each half
+    summed the same way, then added). NumPy recurses; this walks the same tree with an explicit
+    stack (numba cannot load a recursive function from its on-disk cache)."""
     if n <= 128:
         return _block_sum(a, lo, n)
     los = np.empty(192, dtype=np.int64)
@@ -106,65 +109,6 @@ def _pairwise_stack(a, lo, n):
         los[top + 2], lens[top + 2], joins[top + 2] = start, half, False
         top += 3
     return partial[0]
-
-
-# NumPy's split, one function per level (numba cannot load a recursive function from its
-# on-disk cache): six levels, without the stack's allocations, cover about 128·2⁶ elements.
-@numba.njit(cache=True, nogil=True)
-def _pairwise_1(a, lo, n):
-    if n <= 128:
-        return _block_sum(a, lo, n)
-    half = n // 2 - (n // 2) % 8
-    return _pairwise_stack(a, lo, half) + _pairwise_stack(a, lo + half, n - half)
-
-
-@numba.njit(cache=True, nogil=True)
-def _pairwise_2(a, lo, n):
-    if n <= 128:
-        return _block_sum(a, lo, n)
-    half = n // 2 - (n // 2) % 8
-    return _pairwise_1(a, lo, half) + _pairwise_1(a, lo + half, n - half)
-
-
-@numba.njit(cache=True, nogil=True)
-def _pairwise_3(a, lo, n):
-    if n <= 128:
-        return _block_sum(a, lo, n)
-    half = n // 2 - (n // 2) % 8
-    return _pairwise_2(a, lo, half) + _pairwise_2(a, lo + half, n - half)
-
-
-@numba.njit(cache=True, nogil=True)
-def _pairwise_4(a, lo, n):
-    if n <= 128:
-        return _block_sum(a, lo, n)
-    half = n // 2 - (n // 2) % 8
-    return _pairwise_3(a, lo, half) + _pairwise_3(a, lo + half, n - half)
-
-
-@numba.njit(cache=True, nogil=True)
-def _pairwise_5(a, lo, n):
-    if n <= 128:
-        return _block_sum(a, lo, n)
-    half = n // 2 - (n // 2) % 8
-    return _pairwise_4(a, lo, half) + _pairwise_4(a, lo + half, n - half)
-
-
-@numba.njit(cache=True, nogil=True)
-def _pairwise_6(a, lo, n):
-    if n <= 128:
-        return _block_sum(a, lo, n)
-    half = n // 2 - (n // 2) % 8
-    return _pairwise_5(a, lo, half) + _pairwise_5(a, lo + half, n - half)
-
-
-@numba.njit(cache=True, nogil=True)
-def pairwise_sum(a, lo, n):
-    """``np.add.reduce(a[lo:lo + n])`` bit for bit: NumPy's pairwise summation (blocks of at most
-    128 summed with eight accumulators; longer runs split in halves at multiples of 8, each half
-    summed the same way, left + right). NumPy recurses; this unrolls six levels of the split, and
-    a run still longer than 128 elements there is summed by the same tree walked with a stack."""
-    return _pairwise_6(a, lo, n)
 
 
 @numba.njit(cache=True, error_model="numpy")
