@@ -8,7 +8,9 @@ definition of each formula — the terms, :func:`~rewardlab.shaping.shaping_rewa
 normalizer's update — with the same state, so both give the same numbers; tested). With numba
 installed (extra ``fast``), :meth:`RewardPipeline.step` runs the batch as one compiled kernel
 call (:mod:`rewardlab.pipeline_fused`: steps 2–6 below for the built-in terms and
-:class:`~rewardlab.ReturnScaling`, on the same scalar formulas; ``engine="numpy"`` opts out).
+:class:`~rewardlab.ReturnScaling`, on the same scalar formulas; ``engine="numpy"`` opts out), and
+a Gymnasium vector wrapper whose terms are all built in calls :meth:`RewardPipeline.step_vector`,
+the same kernel with the autoreset mask kept inside it.
 
 Per step and env, in order:
 
