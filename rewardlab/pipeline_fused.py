@@ -278,10 +278,10 @@ class FusedStep:
 
         ``autoreset`` is the wrapper's NEXT_STEP mask (True: this step of that env is a reset
         step, with no transition), kept in place by the kernel (it becomes ``terminated |
-        truncated``), or None where every step is a transition. ``env_reward``, ``terminated``
-        and ``truncated`` are taken as the env returned them: converted to float64 and bool
-        where they are not, and their shapes checked. The numbers, the state and the errors are
-        those of :meth:`step`.
+        truncated``), or None where every step is a transition. ``env_reward`` is taken in the
+        float dtype the env returned (anything else is converted to float64), ``terminated``
+        and ``truncated`` as bool arrays (converted where they are not), and their shapes are
+        checked. The numbers, the state and the errors are those of :meth:`step`.
         """
         n_shape = self._n_shape
         act = self._no_action

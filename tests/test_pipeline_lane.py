@@ -282,5 +282,8 @@ def test_constants_the_fused_step_packs_are_read_only():
     assert cost.action_table().tolist() == [-0.5, -1.0]
     assert (cost.scale, shaping.gamma) == (0.5, 0.9)
     assert rl.terms.ActionCost(scale=2.0).costs is None
+    mine = np.array([1.0, 2.0])
+    rl.terms.ActionCost(costs=mine)
+    mine[0] = 5.0  # the user's own array is copied, not frozen
     with pytest.raises(rl.errors.InvalidParameterError, match="no costs= table"):
         rl.terms.ActionCost(scale=2.0).action_table()

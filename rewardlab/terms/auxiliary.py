@@ -64,7 +64,7 @@ class ActionCost(Term):
         self._scale = check_positive(scale, "scale", "ActionCost")
         self._costs: np.ndarray | None = None
         if costs is not None:
-            arr = np.asarray(costs, dtype=np.float64)
+            arr = np.array(costs, dtype=np.float64)  # a copy: made read-only below
             if arr.ndim != 1 or arr.size == 0 or not np.all(np.isfinite(arr)) or (arr < 0).any():
                 raise InvalidParameterError(
                     f"ActionCost: costs must be a non-empty 1-D list of finite values >= 0 (one "
