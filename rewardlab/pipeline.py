@@ -283,6 +283,14 @@ class RewardPipeline:
         for c in self._caches.values():
             c.invalidate(mask)
 
+    def _hand_state_to_kernel(self) -> None:
+        """The fused kernel advances ``t`` and the episode sums in place: make ``t`` writable
+        (step_single leaves a read-only view) and fold step_single's scalar sums back."""
+        if not self._t.flags.writeable:
+            self._t = self._t.copy()
+        if self._sums1 is not None:
+            self._fold_sums1()
+
     def _fold_sums1(self) -> None:
         if self._sums1 is not None:
             self._sums[:, 0] = self._sums1
@@ -318,10 +326,7 @@ class RewardPipeline:
         if fused_step is None and self._fuse:
             fused_step = self._build_fused()
         if fused_step is not None:
-            if not self._t.flags.writeable:  # step_single's read-only view: the kernel writes t
-                self._t = self._t.copy()
-            if self._sums1 is not None:
-                self._fold_sums1()
+            self._hand_state_to_kernel()
             fused = fused_step.step(
                 obs, action, next_obs, env_reward, terminated, truncated, infos, valid,
                 self._t, self._sums, self._prev_action, self._handle_nonfinite,
@@ -417,10 +422,7 @@ class RewardPipeline:
                 return None
         if not self._lean:
             return None
-        if not self._t.flags.writeable:  # step_single's read-only view: the kernel writes t
-            self._t = self._t.copy()
-        if self._sums1 is not None:
-            self._fold_sums1()
+        self._hand_state_to_kernel()
         out = fused.step_vector(
             obs, action, next_obs, env_reward, terminated, truncated, info, autoreset,
             self._t, self._sums, self._handle_nonfinite,
