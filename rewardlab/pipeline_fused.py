@@ -24,20 +24,20 @@ from typing import TYPE_CHECKING, Any, NoReturn
 
 import numpy as np
 
+from rewardlab.errors import EnvInterfaceError
 from rewardlab.normalize import ReturnScaling
 from rewardlab.normalize.validate import raise_nonfinite_stats
 from rewardlab.reward import evaluate_term, report_term_failure
 from rewardlab.shaping.potential_shaping import PotentialCache, PotentialShaping
 from rewardlab.terms.auxiliary import ActionCost
 from rewardlab.terms.task import EnvReward
-from rewardlab.transition import Transition
+from rewardlab.transition import InfoView, Transition
 
 if TYPE_CHECKING:
     from rewardlab.normalize import Normalizer
-    from rewardlab.transition import InfoView
 
 #: the positional arguments of :meth:`FusedStep._transition` before ``valid``
-TransitionArgs = tuple[Any, Any, Any, Any, Any, Any, "InfoView", np.ndarray, Any]
+TransitionArgs = tuple[Any, Any, Any, Any, Any, Any, InfoView, np.ndarray, Any]
 #: ``(name, term, its potential cache or None)`` for each term, in the reward's order
 Plan = Sequence[tuple[str, Any, PotentialCache | None]]
 #: ``(raw, matrix, t) -> (raw, matrix)``: the pipeline's non-finite policy (raises or replaces)
@@ -123,7 +123,6 @@ class FusedStep:
         self._k_terms = k_terms
         self._slots = np.array(slots, dtype=np.int64)
         n_shaping = len(self._shaping)
-        self._n_shaping = n_shaping
         gammas = [term.gamma for _, term, _ in self._shaping]
         # The caches' potentials and validity flags live in (S, N) blocks the kernel reads and
         # updates; each cache's arrays are rows of them. The NumPy paths update ``ok`` in place
@@ -326,13 +325,7 @@ class FusedStep:
                 phi_next = self._potentials(next_obs, t, valid, bool(valid.all()))
             out = np.empty(self._out_shape)
             done = np.empty(n_shape, dtype=bool)
-            norm = self._norm
-            if norm is not None:
-                g, mean, var, count, frozen = norm.kernel_state(n_shape[0])
-                if frozen:
-                    flags |= _FROZEN
-            else:
-                g, mean, var, count = self._no_g, 0.0, 1.0, 1.0
+            g, mean, var, count, flags = self._norm_state(flags)
             status, n_done, where, mean, var, count = self._kernel(
                 out, env_reward, phi_next, act, terminated, truncated, skip, done, t, sums, g,
                 mean, var, count, flags, self._phi, self._ok, self._iplan, self._fplan,
@@ -344,8 +337,8 @@ class FusedStep:
                     terminated, truncated, skip, done, t, sums, g, self._iplan, obs, None,
                     None, views, on_nonfinite,
                 )  # fmt: skip
-            if norm is not None:
-                norm.commit_stats(mean, var, count)
+            if self._norm is not None:
+                self._norm.commit_stats(mean, var, count)
         except Exception as err:
             if autoreset is not None:  # the env did step: its next step follows its flags
                 np.logical_or(terminated, truncated, out=autoreset)
@@ -496,8 +489,6 @@ class FusedStep:
 
     def _vector_args(self, views: tuple[Any, ...], t: np.ndarray) -> TransitionArgs:
         """The Transition's arguments of the lean lane (built only when a term fails)."""
-        from rewardlab.transition import InfoView
-
         obs, action, next_obs, env_reward, terminated, truncated, info = views
         infos = InfoView(info, "vector", self._n)
         return (obs, action, next_obs, env_reward, terminated, truncated, infos, t, None)
@@ -545,8 +536,6 @@ class _PotentialFailure(Exception):
 def _bad_shapes(
     env_reward: np.ndarray, terminated: np.ndarray, truncated: np.ndarray, n: int
 ) -> Exception:
-    from rewardlab.errors import EnvInterfaceError
-
     return EnvInterfaceError(
         f"the vector env returned rewards of shape {env_reward.shape}, terminated of shape "
         f"{terminated.shape} and truncated of shape {truncated.shape}; the pipeline is bound to "

@@ -135,12 +135,7 @@ class VectorRewardEnv(PipelineAccess, gym.vector.VectorWrapper):
             if lean is not None:
                 reward, raw, terms, env_r, done, episode = lean
                 self._obs = obs
-                info[INFO_TERMS] = terms
-                info[INFO_ENV] = env_r
-                info[INFO_RAW] = raw
-                if done is not None:
-                    info[INFO_EPISODE_TERMS] = episode
-                    info["_" + INFO_EPISODE_TERMS] = done
+                _set_info(info, terms, env_r, raw, episode, done)
                 return obs, reward, terminated, truncated, info
         n = self.num_envs
         valid = None
@@ -171,10 +166,23 @@ class VectorRewardEnv(PipelineAccess, gym.vector.VectorWrapper):
             self._obs, actions, next_obs, env_r, terminated, truncated, view, valid
         )
         self._obs = obs
-        info[INFO_TERMS] = out.terms
-        info[INFO_ENV] = env_r
-        info[INFO_RAW] = out.raw
-        if out.episode_terms:
-            info[INFO_EPISODE_TERMS] = out.episode_terms
-            info["_" + INFO_EPISODE_TERMS] = out.done
+        _set_info(info, out.terms, env_r, out.raw, out.episode_terms, out.done)
         return obs, out.reward, terminated, truncated, info
+
+
+def _set_info(
+    info: dict[str, Any],
+    terms: dict[str, np.ndarray],
+    env_reward: np.ndarray,
+    raw: np.ndarray,
+    episode: dict[str, np.ndarray],
+    done: np.ndarray | None,
+) -> None:
+    """Write a step's values into the vector env's info dict (the keys of the module docstring);
+    the episode keys only when an episode ended (``episode`` not empty)."""
+    info[INFO_TERMS] = terms
+    info[INFO_ENV] = env_reward
+    info[INFO_RAW] = raw
+    if episode:
+        info[INFO_EPISODE_TERMS] = episode
+        info["_" + INFO_EPISODE_TERMS] = done
