@@ -250,8 +250,10 @@ class RewardPipeline:
         # step_single may then take a Discrete action as the plain int the env took
         self.takes_plain_action = not self._plan1_needs_tr and not self._needs_prev
         self._sums = np.zeros((len(self.reward), num_envs))  # (K, N) per-episode term sums
-        # step_single keeps env 0's sums as Python floats while it runs; step() folds them back
+        # step_single keeps env 0's episode sums and step as Python scalars while it runs;
+        # anything else that reads _sums or _t folds them back first (_fold_scalar_state)
         self._sums1: list[float] | None = None
+        self._t1: int | None = None
         self._all_true = np.ones(num_envs, dtype=bool)
         self._fused = None
         self._lean = False
@@ -272,29 +274,25 @@ class RewardPipeline:
             self._t = np.zeros(self.num_envs, dtype=np.int64)
             self._sums[:] = 0.0
             self._sums1 = None
+            self._t1 = None
         else:
-            self._fold_sums1()
+            self._fold_scalar_state()
             # copyto(where=): half the cost of np.where or boolean-mask assignment
-            if self._t.flags.writeable:  # step() made it and nothing else holds it
-                np.copyto(self._t, 0, where=mask)
-            else:
-                self._t = np.where(mask, 0, self._t)
+            np.copyto(self._t, 0, where=mask)
             np.copyto(self._sums, 0.0, where=mask)
         for c in self._caches.values():
             c.invalidate(mask)
 
-    def _hand_state_to_kernel(self) -> None:
-        """The fused kernel advances ``t`` and the episode sums in place: make ``t`` writable
-        (step_single leaves a read-only view) and fold step_single's scalar sums back."""
-        if not self._t.flags.writeable:
-            self._t = self._t.copy()
-        if self._sums1 is not None:
-            self._fold_sums1()
-
-    def _fold_sums1(self) -> None:
+    def _fold_scalar_state(self) -> None:
+        """Write step_single's scalar episode sums and step back into ``_sums`` and ``_t``
+        (fresh arrays of the pipeline's own, which the fused kernel advances in place)."""
+        # step_single sets _sums1 and _t1 together, and everything that clears one clears both
         if self._sums1 is not None:
             self._sums[:, 0] = self._sums1
             self._sums1 = None
+        if self._t1 is not None:
+            self._t = np.array([self._t1], dtype=np.int64)
+            self._t1 = None
 
     def _compute(self, name: str, term: Term, tr: Transition) -> np.ndarray:
         cache = self._caches.get(name)
@@ -322,11 +320,12 @@ class RewardPipeline:
                 f"{n} envs."
             )
         all_valid = valid is None
+        if self._sums1 is not None:  # step_single ran last: its t and sums come back first
+            self._fold_scalar_state()
         fused_step = self._fused
         if fused_step is None and self._fuse:
             fused_step = self._build_fused()
         if fused_step is not None:
-            self._hand_state_to_kernel()
             fused = fused_step.step(
                 obs, action, next_obs, env_reward, terminated, truncated, infos, valid,
                 self._t, self._sums, self._prev_action, self._handle_nonfinite,
@@ -353,8 +352,6 @@ class RewardPipeline:
             all_valid=all_valid,
             any_terminated=any_done and bool(np.count_nonzero(terminated)),
         )
-        if self._sums1 is not None:
-            self._fold_sums1()
         raw, matrix = self.reward.evaluate_matrix(tr, self._compute)
         # NaN and ±inf in any term propagate into the weighted total
         if np.count_nonzero(np.isfinite(raw)) != n:
@@ -422,7 +419,8 @@ class RewardPipeline:
                 return None
         if not self._lean:
             return None
-        self._hand_state_to_kernel()
+        if self._sums1 is not None:  # step_single ran last: its t and sums come back first
+            self._fold_scalar_state()
         out = fused.step_vector(
             obs, action, next_obs, env_reward, terminated, truncated, info, autoreset,
             self._t, self._sums, self._handle_nonfinite,
@@ -440,28 +438,35 @@ class RewardPipeline:
         terminated: bool,
         truncated: bool,
         info: Mapping[str, Any],
-    ) -> tuple[float, float, list[float], list[float] | None]:
+    ) -> tuple[float, float, dict[str, float], dict[str, float] | None]:
         """:meth:`step` for a pipeline bound to one env, on Python scalars (the fast path).
 
         ``obs``, ``action`` and ``next_obs`` are batched (leading axis of size 1); the rest are
         the single env's plain values. Where :attr:`takes_plain_action` is True (no term needs
         the Transition or the previous action), ``action`` may also be a plain ``int``. Returns
-        ``(reward, raw, terms, episode_terms)`` with the term values as lists in :attr:`names`
-        order; ``episode_terms`` is None unless the episode ended. The steps, the formulas and
-        the state are those of :meth:`step`.
+        ``(reward, raw, terms, episode_terms)``: the term values and, when the episode ended,
+        their episode sums, as ``{name: float}`` in :attr:`names` order (``episode_terms`` is
+        None unless the episode ended). The steps, the formulas and the state are those of
+        :meth:`step`.
         """
         if self.num_envs != 1:
             raise EnvInterfaceError(
                 f"RewardPipeline.step_single needs a pipeline bound to 1 env; this one is bound "
                 f"to {self.num_envs}. Call bind(1), or step() for a batch."
             )
-        t = self._t
-        args = (obs, action, next_obs, env_reward, terminated, truncated, info)
+        t = self._t1
+        if t is None:
+            t = self._t.item()
+        args = (obs, action, next_obs, env_reward, terminated, truncated, info, t)
         tr = self._transition1(*args) if self._plan1_needs_tr else None
-        values = []
+        sums = self._sums1
+        if sums is None:
+            sums = self._sums[:, 0].tolist()
+        terms: dict[str, float] = {}
+        new_sums = []  # the episode sums with this step's terms (kept once every term is in)
         raw = 0.0
         v: Any
-        for name, term, kind, cache, w, fast in self._plan1:
+        for (name, term, kind, cache, w, fast), s in zip(self._plan1, sums, strict=True):
             try:
                 if kind == _ENV_REWARD:  # EnvReward: r_t = env_reward_t
                     v = env_reward
@@ -486,15 +491,18 @@ class RewardPipeline:
                 if type(v) is not np.ndarray or v.shape != (1,):
                     v = as_float_array(v, 1, f"term {name!r}")
                 v = v.item()
-            values.append(v)
+            terms[name] = v
+            new_sums.append(s + v)
             raw += w * v
         if not math.isfinite(raw):
             if tr is None:
                 tr = self._transition1(*args)
             raw_a, matrix = self._handle_nonfinite(
-                np.array([raw]), np.array(values).reshape(-1, 1), tr.t
+                np.array([raw]), np.array(list(terms.values())).reshape(-1, 1), tr.t
             )
-            raw, values = raw_a.item(), matrix[:, 0].tolist()
+            raw = raw_a.item()
+            terms = dict(zip(self._names, matrix[:, 0].tolist(), strict=True))
+            new_sums = list(map(operator.add, sums, terms.values()))
         own = self._own_norm
         if own is not None:
             reward = own.step_one(raw, terminated, truncated, True)
@@ -510,18 +518,15 @@ class RewardPipeline:
         clip = self._clip
         if clip is not None:
             reward = min(max(reward, clip[0]), clip[1])
-        sums = self._sums1
-        if sums is None:
-            sums = self._sums[:, 0].tolist()
-        sums = self._sums1 = list(map(operator.add, sums, values))
+        self._sums1 = new_sums
         self.global_step += 1
         if self._needs_prev:
             self._prev_action = np.array(action, dtype=np.float64, copy=True)
         if terminated or truncated:
             self.reset()
-            return reward, raw, values, sums
-        self._t = step_index1(t.item() + 1)
-        return reward, raw, values, None
+            return reward, raw, terms, dict(zip(self._names, new_sums, strict=True))
+        self._t1 = t + 1
+        return reward, raw, terms, None
 
     def _transition1(
         self,
@@ -532,8 +537,9 @@ class RewardPipeline:
         terminated: bool,
         truncated: bool,
         info: Mapping[str, Any],
+        t: int,
     ) -> Transition:
-        """The batch of one transition that :meth:`step` would build for env 0."""
+        """The batch of one transition that :meth:`step` would build for env 0 at step ``t``."""
         return Transition(
             obs,
             action if type(action) is not int else np.array([action]),
@@ -542,7 +548,7 @@ class RewardPipeline:
             TRUE1 if terminated else FALSE1,
             TRUE1 if truncated else FALSE1,
             InfoView(info, "single", 1),
-            self._t,
+            step_index1(t),
             self._prev_action,
             TRUE1,
             True,

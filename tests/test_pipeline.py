@@ -71,7 +71,7 @@ def test_single_env_loop_shape_equals_the_batched_one(make_norm):
     batched.bind(1)
     ended = 0
     for obs, a, next_obs, r, term, trunc, info in rollout(0, 60):
-        reward, raw, values, episode = fast.step_single(
+        reward, raw, terms, episode = fast.step_single(
             batch1(obs), batch1(a), batch1(next_obs), r, term, trunc, info
         )
         out = batched.step(
@@ -83,6 +83,8 @@ def test_single_env_loop_shape_equals_the_batched_one(make_norm):
             np.array([trunc]),
             InfoView(info, "single", 1),
         )
+        assert list(terms) == list(out.terms)  # the names, in the reward's order
+        values = list(terms.values())
         assert values == [float(v[0]) for v in out.terms.values()]  # the terms: bit for bit
         # the weighted sum: Python's left-to-right sum against np.dot
         assert raw == pytest.approx(float(out.raw[0]), rel=1e-14, abs=1e-14)
@@ -90,7 +92,10 @@ def test_single_env_loop_shape_equals_the_batched_one(make_norm):
         assert (episode is not None) == bool(out.done[0])
         if episode is not None:
             ended += 1
-            assert episode == pytest.approx([float(v[0]) for v in out.episode_terms.values()])
+            assert list(episode) == list(out.episode_terms)
+            assert list(episode.values()) == pytest.approx(
+                [float(v[0]) for v in out.episode_terms.values()]
+            )
     assert ended >= 5
     if fast.normalizer is not None:
         a, b = fast.normalizer.state_dict(), batched.normalizer.state_dict()
@@ -126,7 +131,7 @@ def test_single_env_shortcuts_equal_the_batched_terms():
     for _ in range(150):
         a = int(rng.integers(0, 2))
         next_obs, r, term, trunc, info = env.step(a)
-        reward, raw, values, episode = fast.step_single(
+        reward, raw, terms, episode = fast.step_single(
             batch1(obs), batch1(a), batch1(next_obs), float(r), term, trunc, info
         )
         out = batched.step(
@@ -138,6 +143,7 @@ def test_single_env_shortcuts_equal_the_batched_terms():
             np.array([trunc]),
             InfoView(info, "single", 1),
         )
+        values = list(terms.values())
         assert values == [float(v[0]) for v in out.terms.values()]
         assert values[2] == -0.01 * (1.0, 3.0)[a]
         assert raw == pytest.approx(float(out.raw[0]), rel=1e-14, abs=1e-14)
@@ -145,7 +151,10 @@ def test_single_env_shortcuts_equal_the_batched_terms():
         assert (episode is not None) == bool(out.done[0])
         if episode is not None:
             ended += 1
-            assert episode == pytest.approx([float(v[0]) for v in out.episode_terms.values()])
+            assert list(episode) == list(out.episode_terms)
+            assert list(episode.values()) == pytest.approx(
+                [float(v[0]) for v in out.episode_terms.values()]
+            )
         obs = env.reset()[0] if term or trunc else next_obs
     assert ended >= 3
 
@@ -159,10 +168,12 @@ def test_action_cost_one_declines_what_it_cannot_look_up():
     assert rl.terms.ActionCost(scale=0.5).cost_one(np.array([1])) is None  # no table
 
 
-def test_the_two_loop_shapes_share_one_state():
-    """Alternating step_single and step on one pipeline equals running step alone."""
-    mixed = RewardPipeline(rich_reward(), normalize=rl.ReturnScaling(0.9))
-    ref = RewardPipeline(rich_reward(), normalize=rl.ReturnScaling(0.9))
+@pytest.mark.parametrize("engine", ["numpy", "auto"])
+def test_the_two_loop_shapes_share_one_state(engine):
+    """Alternating step_single and step on one pipeline equals running step alone: the episode
+    step and sums step_single keeps as Python scalars reach step() (the Φ(s, t) term reads t)."""
+    mixed = RewardPipeline(rich_reward(), normalize=rl.ReturnScaling(0.9), engine=engine)
+    ref = RewardPipeline(rich_reward(), normalize=rl.ReturnScaling(0.9), engine="numpy")
     mixed.bind(1)
     ref.bind(1)
     for k, (obs, a, next_obs, r, term, trunc, info) in enumerate(rollout(1, 40)):
@@ -172,13 +183,18 @@ def test_the_two_loop_shapes_share_one_state():
         if k % 3 == 0:
             got = mixed.step(*args, *arrays)
             reward, episode = float(got.reward[0]), got.episode_terms or None
+            terms = {name: float(v[0]) for name, v in got.terms.items()}
             if episode is not None:
-                episode = [float(v[0]) for v in episode.values()]
+                episode = {name: float(v[0]) for name, v in episode.items()}
         else:
-            reward, _, _, episode = mixed.step_single(*args, r, term, trunc, info)
+            reward, _, terms, episode = mixed.step_single(*args, r, term, trunc, info)
+        assert terms == pytest.approx({name: float(v[0]) for name, v in out.terms.items()})
         assert reward == pytest.approx(float(out.reward[0]), rel=1e-12)
         if out.done[0]:
-            assert episode == pytest.approx([float(v[0]) for v in out.episode_terms.values()])
+            assert list(episode) == list(out.episode_terms)
+            assert list(episode.values()) == pytest.approx(
+                [float(v[0]) for v in out.episode_terms.values()]
+            )
         else:
             assert episode is None
 

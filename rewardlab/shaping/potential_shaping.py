@@ -192,8 +192,10 @@ class PotentialShaping(Term):
     def potential_values(self, phi: Any, num_envs: int) -> np.ndarray:
         """What the potential returned, as float64 ``(N,)`` (a float64 array of that shape is
         returned as is); raises :class:`TermShapeError` on a wrong shape."""
-        if type(phi) is not np.ndarray or phi.dtype is not _FLOAT64:
+        if type(phi) is not np.ndarray:
             phi = np.asarray(phi, dtype=np.float64)
+        elif phi.dtype is not _FLOAT64:  # float32 observations give float32 potentials
+            phi = phi.astype(_FLOAT64)  # a third of np.asarray's cost; the same values
         if phi.shape != (num_envs,):
             raise TermShapeError(
                 f"the potential {self.potential!r} returned shape {phi.shape}; "
@@ -247,12 +249,12 @@ class PotentialShaping(Term):
         return f, phi_t
 
     def step_one(
-        self, obs: Any, next_obs: Any, t: np.ndarray, terminated: bool, cache: PotentialCache
+        self, obs: Any, next_obs: Any, t: int, terminated: bool, cache: PotentialCache
     ) -> float:
         """:meth:`step` for a batch of one env (``valid``), returning ``F`` as a Python float.
 
-        ``obs`` and ``next_obs`` are batched (leading axis 1), ``t`` the int64 ``(1,)`` episode
-        step and ``terminated`` a bool. The same cache and the same formula
+        ``obs`` and ``next_obs`` are batched (leading axis 1), ``t`` the episode step (an
+        ``int``) and ``terminated`` a bool. The same cache and the same formula
         (:func:`shaping_reward`) on Python floats: the single-env loop shape of the reward
         pipeline, which needs no :class:`~rewardlab.transition.Transition` for it.
         """
@@ -262,12 +264,12 @@ class PotentialShaping(Term):
             if cache.ok[0]:
                 phi_t = cache.values.item()
             else:
-                phi_t = self.evaluate(obs, t, 1).item()
+                phi_t = self.evaluate(obs, step_index1(t), 1).item()
             cache.ok[0] = True
             cache.all_ok = True
         fn = self._state_fn
         if fn is None:
-            phi_tp1 = self.evaluate(next_obs, step_index1(t.item() + 1), 1)
+            phi_tp1 = self.evaluate(next_obs, step_index1(t + 1), 1)
         else:  # Φ(s) ignores t
             phi_tp1 = fn(next_obs)
             if type(phi_tp1) is not np.ndarray or phi_tp1.dtype is not _FLOAT64:

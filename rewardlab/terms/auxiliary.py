@@ -131,7 +131,7 @@ class ActionCost(Term):
         then evaluates the term on a :class:`~rewardlab.transition.Transition`, which checks
         the action and raises the error that names it.
         """
-        if self.costs is None:
+        if self._costs is None:
             return None
         if type(action) is int:
             a = action

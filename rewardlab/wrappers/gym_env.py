@@ -82,7 +82,6 @@ class RewardEnv(PipelineAccess, gym.Wrapper):
             engine=engine,
         )
         self.pipeline.bind(1)
-        self._names = self.pipeline.names
         self._plain_action = self.pipeline.takes_plain_action
         self._obs: Any = None
 
@@ -114,7 +113,7 @@ class RewardEnv(PipelineAccess, gym.Wrapper):
             batched = action
         else:
             batched = batch1(action)
-        reward, raw, values, episode = self.pipeline.step_single(
+        reward, raw, terms, episode = self.pipeline.step_single(
             self._obs,
             batched,
             next_obs,
@@ -124,12 +123,11 @@ class RewardEnv(PipelineAccess, gym.Wrapper):
             info,
         )
         self._obs = next_obs
-        names = self._names
-        info[INFO_TERMS] = dict(zip(names, values, strict=True))
+        info[INFO_TERMS] = terms
         info[INFO_ENV] = env_reward
         info[INFO_RAW] = raw
         if episode is not None:
-            info[INFO_EPISODE_TERMS] = dict(zip(names, episode, strict=True))
+            info[INFO_EPISODE_TERMS] = episode
         return obs, reward, terminated, truncated, info
 
 
