@@ -140,8 +140,11 @@ class FusedStep:
             cache.all_ok = False
             self._phi_rows.append(cache.values)
         # the lean lane calls the state function of a lone shaping term itself (re-read every
-        # step: the term's potential may be replaced)
-        self._lone_shaping = self._shaping[0][1] if n_shaping == 1 else None
+        # step: the term's potential may be replaced): (the term, its cache, the row of _phi
+        # the cache must hold for the kernel to read it)
+        self._lone: tuple[PotentialShaping, PotentialCache, np.ndarray] | None = None
+        if n_shaping == 1:
+            self._lone = (self._shaping[0][1], self._shaping[0][2], self._phi_rows[0])
         width = max([c.size for c in costs], default=1)
         table = np.zeros((max(len(costs), 1), width))
         table_len = [c.size for c in costs]
@@ -297,19 +300,16 @@ class FusedStep:
             terminated = np.asarray(terminated, dtype=bool)
         if type(truncated) is not np.ndarray or truncated.dtype is not _BOOL:
             truncated = np.asarray(truncated, dtype=bool)
-        if env_reward.shape != n_shape or terminated.shape != n_shape:
-            raise _bad_shapes(env_reward, terminated, truncated, n_shape[0])
-        if truncated.shape != n_shape:
+        if not (env_reward.shape == terminated.shape == truncated.shape == n_shape):
             raise _bad_shapes(env_reward, terminated, truncated, n_shape[0])
         skip, flags = (self._no_skip, 0) if autoreset is None else (autoreset, _TRACK_AUTORESET)
         try:
-            one = self._lone_shaping
-            fn = None if one is None else one.state_function
-            if (
-                one is not None
-                and fn is not None
-                and self._shaping[0][2].values is self._phi_rows[0]
-            ):
+            lone = self._lone
+            if lone is not None and lone[1].values is lone[2]:
+                one, fn = lone[0], lone[0].state_function
+            else:
+                one, fn = None, None
+            if one is not None and fn is not None:
                 try:  # the one shaping term's Φ(s), called as is
                     phi_next = fn(next_obs)
                     if type(phi_next) is not np.ndarray or phi_next.dtype is not _FLOAT64:

@@ -46,6 +46,8 @@ from rewardlab.wrappers.base import (
 
 __all__ = ["VectorRewardEnv", "autoreset_mode"]
 
+_BOOL = np.dtype(np.bool_)
+
 
 def autoreset_mode(env: VectorEnv) -> AutoresetMode:
     """The autoreset mode a vector env declares (``NEXT_STEP`` when it declares none)."""
@@ -124,9 +126,9 @@ class VectorRewardEnv(PipelineAccess, gym.vector.VectorWrapper):
                 "VectorRewardEnv.step called before reset(); call envs.reset() first."
             )
         obs, env_reward, terminated, truncated, info = self.env.step(actions)
-        if type(terminated) is not np.ndarray or terminated.dtype != np.bool_:
+        if type(terminated) is not np.ndarray or terminated.dtype is not _BOOL:
             terminated = np.asarray(terminated, dtype=bool)
-        if type(truncated) is not np.ndarray or truncated.dtype != np.bool_:
+        if type(truncated) is not np.ndarray or truncated.dtype is not _BOOL:
             truncated = np.asarray(truncated, dtype=bool)
         if self._lane_mode:  # NEXT_STEP or DISABLED: the pipeline's lean lane, where it applies
             lean = self.pipeline.step_vector(
